@@ -1,0 +1,53 @@
+"""Epistemic value: the paper's particle estimator of the information gain (model §8.4).
+
+Per predicted step tau, with N particles s_k and one sampled observation o_j per particle:
+
+    g_epist = -1/N sum_j ln( 1/N sum_k p(o_j | s_k) ) - 1/N sum_k H[p(o | s_k)]
+
+in the planning layout (diagonal Gaussian, state-independent sds). Because the ego belief is
+degenerate (every particle carries the same ego state: the ego's own state is observed and
+advanced with its known action) and the sds do not depend on the state, the ego factor of
+p(o_j | s_k) is the same for every k and cancels against its entropy up to the policy-
+independent noise draw; the estimator therefore does not depend on the policy. It is computed
+once per time step (an N x N matrix per step for the OV channels) and added to every policy's
+EFE; ``estimator_full`` is the direct 12-channel form used to test that reduction.
+"""
+
+from __future__ import annotations
+
+import jax.numpy as jnp
+from jax.scipy.special import logsumexp
+
+
+def _log_gauss(diff, sd):
+    return -0.5 * jnp.sum((diff / sd) ** 2, axis=-1) - jnp.sum(jnp.log(sd)) - 0.5 * diff.shape[-1] * jnp.log(2 * jnp.pi)
+
+
+def _entropy(sd):
+    return 0.5 * jnp.sum(jnp.log(2 * jnp.pi * jnp.e * sd**2))
+
+
+def estimator_full(states, obs, sd):
+    """Per-step estimator, direct form.
+
+    Args:
+      states: (H, N, D) predicted particle states; obs: (H, N, D) one observation per
+      particle; sd: (D,) observation sds.
+    Returns: (H,) information gain [nats] per step.
+    """
+    n = states.shape[1]
+    diff = obs[:, :, None, :] - states[:, None, :, :]  # (H, N_obs, N_state, D)
+    log_p = _log_gauss(diff, sd)
+    mixture = logsumexp(log_p, axis=2) - jnp.log(n)
+    return -mixture.mean(axis=1) - _entropy(sd)
+
+
+def epistemic_per_step(ov_states, ov_obs, ov_sd, ego_noise, ego_sd):
+    """(H,) estimator with the degenerate ego factor taken out of the N x N sum.
+
+    ov_states, ov_obs: (H, N, 7); ov_sd: (7,); ego_noise: (H, N, 5) the ego observation
+    noise draws; ego_sd: (5,).
+    """
+    ov_part = estimator_full(ov_states, ov_obs, ov_sd)
+    ego_log_p = _log_gauss(ego_noise, ego_sd)  # (H, N)
+    return ov_part - ego_log_p.mean(axis=1) - _entropy(ego_sd)

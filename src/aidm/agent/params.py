@@ -1,0 +1,144 @@
+"""Validated, frozen parameter models of the driver, one per concern.
+
+Every field carries its unit and source (Paper Table 1, SI, released Code, or "our choice"
+where spec/model.md marks the value NOT FOUND; those choices are explained in
+docs/model_choices.md). The defaults are the ``published`` preset; ``aidm.agent.presets``
+builds the ``documented`` preset and the ablation variants as overrides of these.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Literal
+
+from pydantic import Field
+
+from aidm._model import StrictModel, param
+from aidm.world.vehicle import VehicleParams
+
+
+class PerceptionParams(StrictModel):
+    """Observation model p(o|s): looming perception with a detection threshold (model §4)."""
+
+    looming: bool = param(True, "-", "Code (Loom_perc)", "observe the OV's longitudinal state through looming")
+    looming_threshold: float = param(0.00215, "rad/s", "Paper Table 1", "detection threshold on |dphi/dt|", ge=0)
+    perception_gate_widths: float = param(3.0, "vehicle widths", "Code (decoder.py:121-128)", "looming applies while |dy| < this x d", gt=0)
+    noise_factor: float = param(0.01, "-", "Code (perc_noise_factor)", "multiplies every assumed noise scale", gt=0)
+    x_sd: float = param(0.5, "m", "our choice (NOT FOUND; << 1 m effective)", "position noise, base value", gt=0)
+    y_sd: float = param(0.003, "m", "our choice (open items §2.1 estimate)", "lateral position noise, base", gt=0)
+    theta_sd: float = param(0.03, "rad", "our choice (open items §2.1 estimate)", "heading noise, base", gt=0)
+    delta_sd: float = param(0.003, "rad", "our choice (NOT FOUND)", "steering-angle noise, base", gt=0)
+    v_sd: float = param(0.5, "m/s", "our choice (NOT FOUND; << 1 m/s effective)", "speed noise, base", gt=0)
+    a_sd: float = param(0.002, "m/s^2", "our choice (open items §1.4 estimate)", "OV acceleration noise, base", gt=0)
+    w_sd: float = param(0.003, "rad/s", "our choice (NOT FOUND)", "OV steering-rate noise, base", gt=0)
+    phi_sd: float = param(1e-3, "rad", "SI Eq. 37 via Review", "visual-angle noise, base (LA_sd)", gt=0)
+    dphi_sd: float = param(1e-3, "rad/s", "SI Eq. 37 via Review", "looming-rate noise, base (d_LA_sd)", gt=0)
+    ddphi_sd: float = param(1e-3, "rad/s^2", "our choice (NOT FOUND, dd_LA_sd)", "looming-acceleration noise, base", gt=0)
+    subthreshold_dphi_sd_factor: float = param(2.0, "x threshold", "Review (meeting notes)", "sd of the dphi channel below threshold", gt=0)
+    subthreshold_ddphi_sd: float = param(0.0043, "rad/s^2", "our choice (NOT FOUND)", "sd of the ddphi channel below threshold (absolute)", gt=0)
+    ego_lateral_clamp_sd: float = param(1e-6, "m, rad", "Code", "ego y, theta, delta sd in the planning layout", gt=0)
+    world_noise_factor: float = param(0.001, "-", "Code (Decoder_true)", "true-world noise = assumed x this", ge=0)
+
+
+class BeliefParams(StrictModel):
+    """Particle belief and its KDE -> Gaussian-mixture update (model §5)."""
+
+    n_particles: int = param(75, "-", "Paper Table 1", "particles N", ge=1)
+    bandwidth_rule: Literal["scott", "silverman"] = param("scott", "-", "our choice (NOT FOUND)", "KDE bandwidth factor rule")
+    variance_floor: float = param(1e-9, "state units^2", "spec §5.3 recommendation", "kernel variance floor; degenerate dims stay degenerate", gt=0)
+    degenerate_variance: float = param(1e-12, "state units^2", "our choice", "variance below which a dimension does not count in D of the bandwidth rule", gt=0)
+
+
+class PredictionParams(StrictModel):
+    """Norm-conditioned transition of the OV (tournament) and the prediction roll-out (model §6)."""
+
+    a_sd_model: float = param(3.0, "m/s^2", "Paper Table 1", "sigma_a,0: OV acceleration noise in the belief update", gt=0)
+    w_sd_model: float = param(0.4575, "rad/s", "Paper Table 1 (rear-end code: 0.0045)", "sigma_omega,0: OV steering-rate noise in the belief update", gt=0)
+    noise_pred_fac: float = param(0.2, "-", "Code", "prediction noise = belief noise x this", gt=0)
+    horizon: int = param(30, "steps", "Paper Table 1", "prediction/planning horizon H", ge=1)
+    n_norm: int = param(32, "-", "SI §2.1, Code (N_norm)", "tournament candidates per particle per step M_n", ge=1)
+    norm_horizon: int = param(20, "steps", "Paper Table 1", "held-control projection horizon H_n", ge=1)
+    marginal_level: float = param(1e-3, "-", "Code (weigh_particles)", "normative probability in a marginal band", gt=0, le=1)
+    violation_factor: float = param(1e-2, "-", "Code (full_violation_factor)", "gross violation level = marginal_level x this", gt=0, le=1)
+
+
+class PedalParams(StrictModel):
+    """One foot on two pedals (model §7.5; published values from spec/source_data_scenarios.md §4.3)."""
+
+    enabled: bool = param(True, "-", "Code (use_pedals)", "apply the pedal projection")
+    a_neutral: float = param(-0.2, "m/s^2", "Source Data (Table 1 says -0.1)", "hold value a0 of every gas<->brake transition", le=0)
+    hold_steps: int = param(1, "steps", "Paper", "steps held at a0 before crossing", ge=0)
+    brake_release_step: float = param(3.0, "m/s^2 per step", "Source Data", "largest increase while braking (15 m/s^3)", gt=0)
+    gas_increase_step: float = param(1.0, "m/s^2 per step", "Source Data", "largest increase while on the gas (5 m/s^3)", gt=0)
+    neutral_up_step: float = param(3.0, "m/s^2 per step", "our choice (Source Data outlier +3.10)", "largest increase leaving a0 upward", gt=0)
+    brake_apply_step: float = param(math.inf, "m/s^2 per step", "Source Data (no cap seen)", "largest decrease while braking", gt=0)
+    gas_release_step: float = param(math.inf, "m/s^2 per step", "Source Data (no cap seen)", "largest decrease while on the gas", gt=0)
+
+
+class PreferenceParams(StrictModel):
+    """Preferred observations p(o) (model §8.3), each log-component with maximum 0."""
+
+    speed_sd: float = param(0.5, "m/s", "Paper Table 1", "sigma_v", gt=0)
+    speed_offset: float = param(0.0, "m/s", "Code (v_diff, always 0)", "desired speed = initial speed + this")
+    accel_sd: float = param(0.1, "m/s^2", "Paper Table 1", "sigma_a of the effort term", gt=0)
+    positive_accel_factor: float = param(2.0, "-", "Code (reward.py:166)", "positive a_long multiplied by this", ge=1)
+    effort_total_acceleration: bool = param(True, "-", "Code (reward.py:173)", "penalise sqrt(a_lat^2 + a'^2) instead of a_long")
+    steer_rate_sd: float = param(0.02, "rad/s", "Paper Table 1", "sigma_omega", gt=0)
+    g_lane_change: float = param(-1000.0, "-", "Paper Table 1", "g_LC: lane boundary or opposing lane", lt=0)
+    g_leave_road: float = param(-15000.0, "-", "Paper Table 1, Code (SI: -5000)", "g_LL: leaving the road", lt=0)
+    heading_penalty: bool = param(True, "-", "Code (reward.py:108)", "penalise headings beyond heading_free_deg")
+    heading_free_deg: float = param(45.0, "deg", "Code via Review", "no heading penalty up to this", ge=0)
+    heading_full_deg: float = param(90.0, "deg", "Code via Review", "heading penalty reaches g_LL here", gt=0)
+    lane_change_bookkeeping: bool = param(True, "-", "Code (reward.py:221, 231)", "aborted-lane-change and lingering penalties")
+    aborted_lane_change_factor: float = param(3.0, "x g_LC", "Code via Review", "charged when returning after straddling", ge=0)
+    aborted_min_steps: int = param(2, "steps", "Code via Review ('> 1.5 steps')", "straddle steps that make a return an abort", ge=1)
+    linger_factor: float = param(2.0, "x g_LC", "Code via Review", "per step straddling beyond linger_free_steps", ge=0)
+    linger_free_steps: int = param(9, "steps", "Code via Review", "consecutive straddle steps without the linger penalty", ge=0)
+    g_collision: float = param(-10000.0, "-", "Paper Table 1", "g_C: collision at 10 m/s relative speed", lt=0)
+    collision_box_factor: float = param(1.15, "-", "Code/SI", "inflation of the collision box", gt=0)
+    severity_floor: float = param(0.2, "-", "SI Eq. 48, Code", "severity at zero relative speed", ge=0)
+    severity_ref_speed: float = param(10.0, "m/s", "Paper, SI Eq. 48", "relative speed of severity 1", gt=0)
+    severity_form: Literal["code", "si"] = param("code", "-", "Code / SI Eq. 48", "|v_e cos th_e - v_o cos th_o| (code) or v_e - v_o cos(dth) (SI)")
+    inverse_tau_mean: float = param(0.2, "1/s", "SI Eq. 48 (Markkula 2016)", "preferred inverse tau", gt=0)
+    inverse_tau_sd: float = param(0.125, "1/s", "SI Eq. 48", "sd of the inverse-tau preference", gt=0)
+    inverse_tau_one_sided: bool = param(True, "-", "Code (reward.py:272)", "only closing faster than the mean costs")
+    conflict_gate_widths: float = param(1.15, "vehicle widths", "Code (test_looming_viability perc=False)", "collision/safety/inverse-tau apply while |dy| < this x d", gt=0)
+    collision_running_min: bool = param(True, "-", "SI Eq. 47", "a roll-out keeps its worst collision value")
+    t_react: float = param(1.0, "s", "SI §2.4, Paper", "reaction time of the safety margin", ge=0)
+    safety_factor: float = param(0.5, "-", "SI/Code via TrackB", "safety penalty = this x g_C x severity", ge=0)
+    a_ov_min: float = param(-8.0, "m/s^2", "Code lookup saturates here (experiments §2.5)", "worst-case OV deceleration in p_safe", lt=0)
+    ego_max_brake: float = param(8.0, "m/s^2", "Code (a_max)", "ego braking capability in p_safe", gt=0)
+
+
+class PlannerParams(StrictModel):
+    """CEM policy selection (model §7.3–7.4) and the expected free energy weights (§8)."""
+
+    n_policies: int = param(100, "-", "Paper Table 1", "policies M per CEM iteration", ge=1)
+    elite_fraction: float = param(0.1, "-", "Paper Table 1", "beta", gt=0, le=1)
+    iterations_extend: int = param(10, "-", "Code (Paper K = 10)", "CEM iterations for the extension's last action", ge=1)
+    iterations_replan: int = param(20, "-", "Code (SI §1.2)", "CEM iterations for a full re-plan", ge=1)
+    a_sd_init: float = param(5.0, "m/s^2", "Paper", "first-iteration sd of sampled accelerations", gt=0)
+    w_sd_init: float = param(0.1, "rad/s", "Paper", "first-iteration sd of sampled steering rates", gt=0)
+    min_sd: float = param(0.0, "action units", "our choice (NOT FOUND; TrackB 0.001)", "floor on CEM sampling sd", ge=0)
+    epistemic_weight: float = param(1.0, "-", "Code (alpha)", "alpha: weight of the epistemic value", ge=0)
+    pedals: PedalParams = Field(default_factory=PedalParams)
+
+
+class AccumulatorParams(StrictModel):
+    """Evidence accumulation and re-planning (model §9)."""
+
+    enabled: bool = param(True, "-", "Code (EA_mode)", "False: re-plan at every step")
+    log10_rate: float = param(-5.95, "log10", "Paper Table 1 (EA_fac)", "lambda = 10^this", le=5, ge=-20)
+    threshold: float = param(1.0, "-", "Paper", "re-plan when E >= threshold", gt=0)
+
+
+class DriverParams(StrictModel):
+    """All parameters of the driver."""
+
+    vehicle: VehicleParams = Field(default_factory=VehicleParams)
+    perception: PerceptionParams = Field(default_factory=PerceptionParams)
+    belief: BeliefParams = Field(default_factory=BeliefParams)
+    prediction: PredictionParams = Field(default_factory=PredictionParams)
+    preferences: PreferenceParams = Field(default_factory=PreferenceParams)
+    planner: PlannerParams = Field(default_factory=PlannerParams)
+    accumulator: AccumulatorParams = Field(default_factory=AccumulatorParams)

@@ -1,0 +1,166 @@
+"""Pragmatic value: the log-preferences of model §8.3, each with maximum 0.
+
+``make_pragmatic(static)`` returns ``pragmatic(num, ctx, policies) -> (M, 7)``: for each policy
+the components speed, effort, steering rate, lateral (lane structure + lane-change
+bookkeeping), heading, gaze (always 0; inert in all published runs) and collision-and-safety,
+each summed over the horizon and averaged (unweighted) over the particles.
+
+Inputs shared by all policies (``ctx``, computed once per time step):
+  ego0 (5,) believed ego state; a_prev, pedal count (scalars); desired_speed [m/s];
+  ov_obs (H, N, 7) sampled planning-layout observations of the predicted OV;
+  ego_noise (H, N, 5) observation noise added to every policy's ego roll-out (common random
+  numbers, so policy comparisons are not blurred by noise).
+Policies are (M, H, 2) ``a [m/s^2], omega [rad/s]`` already pedal-projected.
+
+Ego-only lateral terms (lane, heading, bookkeeping) are evaluated on the noise-free roll-out:
+the planning layout clamps the ego's lateral observation noise to 1e-6 (x 0.01), far below
+anything these terms resolve.
+"""
+
+from __future__ import annotations
+
+import math
+
+import jax
+import jax.numpy as jnp
+
+from aidm.agent.perception import looming, relative_motion
+from aidm.world.vehicle import bicycle_step, lateral_acceleration
+
+COMPONENTS = ("speed", "effort", "steering", "lateral", "heading", "gaze", "collision_safety", "epistemic")
+
+
+def ego_rollout(num, dt, ego0, policies):
+    """(M, H, 5) ego states after each action of (M, H, 2) policies from ego0 (5,)."""
+    vp = num.vehicle
+
+    def body(state, action):
+        nxt, _ = bicycle_step(state, action, dt, vp.lf, vp.lr, vp.a_max, vp.w_max, vp.delta_max, vp.v_max)
+        return nxt, nxt
+
+    start = jnp.broadcast_to(ego0, policies.shape[:1] + (5,))
+    _, traj = jax.lax.scan(body, start, jnp.swapaxes(policies, 0, 1))
+    return jnp.swapaxes(traj, 0, 1)
+
+
+def lane_cost(num, road, y):
+    """Lane-structured lateral log-preference of centre positions y (...); model §8.3.4.
+
+    ``road`` = (centres (L,), directions (L,), lane width [m]). Returns (cost, nearest lane
+    index, straddling a lane marker), each shaped like ``y``.
+    """
+    pr = num.preferences
+    centres, dirs, w = road
+    x0 = (w - num.vehicle.width) / 2
+    dist = jnp.abs(y[..., None] - centres)
+    nearest = jnp.argmin(dist, axis=-1)
+    dn = jnp.min(dist, axis=-1)
+    opposing = dirs[nearest] < 0
+    in_lane = jnp.where(dn <= x0, dn / x0 * pr.g_lane_change, pr.g_lane_change)
+    return jnp.where(opposing, pr.g_lane_change, in_lane), nearest, dn > x0
+
+
+def make_pragmatic(dt: float, road, one_sided: bool,
+                   effort_total: bool, bookkeeping: bool, heading_penalty: bool, running_min: bool,
+                   severity_form: str, aborted_min_steps: int, linger_free_steps: int):
+    """Build the pragmatic-value function for a road (``aidm.world.road.StraightRoad``, static)."""
+    c_np, d_np = road.lane_arrays()
+    lanes = (jnp.asarray(c_np), jnp.asarray(d_np), road.lane_width)
+    edge_right, edge_left = road.edge_right_y, road.edge_left_y
+
+    def severity(num, v_e, th_e, v_o, th_o):
+        pr = num.preferences
+        if severity_form == "code":
+            rel = jnp.abs(v_e * jnp.cos(th_e) - v_o * jnp.cos(th_o))
+        else:
+            rel = v_e - v_o * jnp.cos(th_e - th_o)
+        return pr.severity_floor + (1 - pr.severity_floor) * rel / pr.severity_ref_speed
+
+    def bookkeeping_cost(num, y0, straddle, lane):
+        """(M, H) aborted-lane-change and lingering penalties along each roll-out."""
+        pr = num.preferences
+        _, lane0, straddle0 = lane_cost(num, lanes, y0)
+
+        def body(carry, inp):
+            count, lane_before = carry
+            s, ln = inp
+            linger = jnp.where(s & (count + 1 > linger_free_steps), pr.linger_factor * pr.g_lane_change, 0.0)
+            aborted = (~s) & (count >= aborted_min_steps) & (ln == lane_before)
+            abort_cost = jnp.where(aborted, pr.aborted_lane_change_factor * pr.g_lane_change, 0.0)
+            new_count = jnp.where(s, count + 1, 0)
+            new_lane = jnp.where(s, lane_before, ln)
+            return (new_count, new_lane), linger + abort_cost
+
+        m = straddle.shape[0]
+        init = (jnp.where(straddle0, 1, 0) * jnp.ones(m, dtype=jnp.int32), jnp.broadcast_to(lane0, (m,)))
+        _, cost = jax.lax.scan(body, init, (straddle.T, lane.T))
+        return cost.T
+
+    def pragmatic(num, ctx, policies):
+        pr, vp = num.preferences, num.vehicle
+        ego = ego_rollout(num, dt, ctx["ego0"], policies)  # (M, H, 5)
+        a, w = policies[..., 0], policies[..., 1]
+
+        v_obs = ego[..., None, 4] + ctx["ego_noise"][None, ..., 4]  # (M, H, N)
+        speed = -0.5 * ((v_obs - ctx["desired_speed"]) / pr.speed_sd) ** 2
+        speed = speed.mean(-1).sum(-1)
+
+        a_long = jnp.where(a > 0, pr.positive_accel_factor * a, a)
+        if effort_total:
+            a_lat = lateral_acceleration(ego, vp.lf, vp.lr)
+            a_long = jnp.sqrt(a_lat**2 + a_long**2)
+        effort = (-0.5 * (a_long / pr.accel_sd) ** 2).sum(-1)
+        steering = (-0.5 * (w / pr.steer_rate_sd) ** 2).sum(-1)
+
+        y = ego[..., 1]
+        lane, nearest, straddle = lane_cost(num, lanes, y)
+        half_d = vp.width / 2
+        off_road = (y - half_d < edge_right) | (y + half_d > edge_left)
+        lateral = jnp.where(off_road, pr.g_leave_road, lane)
+        if bookkeeping:
+            lateral = lateral + bookkeeping_cost(num, ctx["ego0"][1], straddle & ~off_road, nearest)
+        lateral = lateral.sum(-1)
+
+        if heading_penalty:
+            free, full = math.radians(1.0) * pr.heading_free_deg, math.radians(1.0) * pr.heading_full_deg
+            excess = jnp.clip((jnp.abs(ego[..., 2]) - free) / (full - free), 0.0, 1.0)
+            heading = (pr.g_leave_road * excess).sum(-1)
+        else:
+            heading = jnp.zeros(policies.shape[0])
+
+        # Conflict terms per (policy, step, particle) on sampled observations.
+        e = ego[:, :, None, :] + ctx["ego_noise"][None]  # (M, H, N, 5)
+        o = ctx["ov_obs"][None]  # (1, H, N, 7)
+        lon, lat, v_c, _ = relative_motion(e, o)
+        length = vp.lf + vp.lr
+        d = vp.width
+        box = pr.collision_box_factor
+        collide = (jnp.abs(lat) <= box * d) & (jnp.abs(lon) <= box * length)
+        sev = severity(num, e[..., 4], e[..., 2], o[..., 4], o[..., 2])
+        in_path = (lon > 0) & (jnp.abs(lat) < pr.conflict_gate_widths * d)
+        phi, dphi, _ = looming(lon, v_c, 0.0, d)
+        inv_tau = dphi / phi
+        if one_sided:
+            inv_tau = jnp.maximum(inv_tau, pr.inverse_tau_mean)
+        tau_term = -0.5 * ((inv_tau - pr.inverse_tau_mean) / pr.inverse_tau_sd) ** 2
+        f_coll = jnp.where(collide, pr.g_collision * sev, jnp.where(in_path, tau_term, 0.0))
+        if running_min:
+            f_coll = jax.lax.cummin(f_coll, axis=1)
+
+        same_dir = jnp.cos(o[..., 2] - e[..., 2]) > 0
+        ahead = lon >= length
+        brake_ok = ahead & (jnp.abs(lat) <= box * d) & same_dir
+        a_test = jnp.minimum(o[..., 5], pr.a_ov_min)
+        a_e = jnp.minimum(a, 0.0)[..., None]
+        v_ov_lon = o[..., 4] * jnp.cos(o[..., 2] - e[..., 2])
+        v_react = e[..., 4] + a_e * pr.t_react
+        d_react = lon - v_ov_lon**2 / (2 * a_test) - e[..., 4] * pr.t_react - 0.5 * a_e * pr.t_react**2
+        room = jnp.maximum(d_react - box * length, 0.0)
+        unsafe = jnp.maximum(v_react, 0.0) ** 2 > 2 * pr.ego_max_brake * room
+        safety = jnp.where(brake_ok & unsafe, pr.safety_factor * pr.g_collision * sev, 0.0)
+        coll_safety = (f_coll + safety).mean(-1).sum(-1)
+
+        gaze = jnp.zeros_like(speed)
+        return jnp.stack([speed, effort, steering, lateral, heading, gaze, coll_safety], axis=-1)
+
+    return pragmatic

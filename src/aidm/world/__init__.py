@@ -1,0 +1,1 @@
+"""The generative process: vehicles, road, collisions and scenarios. Knows nothing of the agent."""

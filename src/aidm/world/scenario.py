@@ -1,0 +1,78 @@
+"""Scenario description as data: road, initial states, the other vehicle's script and norms.
+
+The driver receives from a scenario only the road (for its lateral preferences) and the
+other vehicle's norms (for its predictions); never the script or the true state.
+``driver_overrides`` holds parameter overrides that the released code applies in this
+scenario only (e.g. the front-to-rear OV steering noise 0.0045 rad/s, spec/model.md §5.4); the
+``published`` preset applies them, the ``documented`` preset does not.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+from pydantic import Field
+
+from aidm._model import StrictModel, param
+from aidm.world.norms import LaneNorm, Norm
+from aidm.world.road import Lane, StraightRoad
+from aidm.world.scripts import BrakingScript, Script
+
+
+class VehicleInit(StrictModel):
+    """Initial state of a vehicle (centre position, heading, steering angle, speed)."""
+
+    x: float = param(0.0, "m", "scenario", "centre x")
+    y: float = param(0.0, "m", "scenario", "centre y")
+    theta: float = param(0.0, "rad", "scenario", "heading (0 = +x)")
+    delta: float = param(0.0, "rad", "scenario", "steering angle")
+    v: float = param(0.0, "m/s", "scenario", "speed", ge=0)
+
+
+class Scenario(StrictModel):
+    """A complete conflict: everything the world needs and what the driver may know."""
+
+    name: str = param("scenario", "-", "scenario", "identifier used in run keys and file names")
+    dt: float = param(0.2, "s", "Paper Table 1", "time step", gt=0)
+    n_steps: int = param(60, "-", "OSF deposit (60 steps = 12 s)", "number of simulated steps", ge=1)
+    road: StraightRoad = Field(default_factory=StraightRoad)
+    ego: VehicleInit = Field(default_factory=VehicleInit)
+    other: VehicleInit = Field(default_factory=VehicleInit)
+    other_script: Script = Field(default_factory=BrakingScript)
+    other_norms: tuple[Norm, ...] = (LaneNorm(),)
+    onset_time: float = param(0.8, "s", "OSF analysis (first a_OV < -0.1)", "conflict onset used by the measurements", ge=0)
+    driver_overrides: dict[str, Any] = Field(default_factory=dict)
+    condition: dict[str, float] = Field(default_factory=dict)
+
+
+def front_to_rear(speed: float, gap: float, *, n_steps: int = 60, dt: float = 0.2) -> Scenario:
+    """Lead vehicle braking (spec/experiments.md §2).
+
+    Args:
+      speed: common initial speed v0 of ego and lead [m/s], > 0.
+      gap: bumper-to-bumper time gap [s], > 0; the lead centre starts at v0 * gap + 4.2 m.
+    """
+    if not speed > 0:
+        raise ValueError(f"speed must be > 0 m/s, got {speed}")
+    if not gap > 0:
+        raise ValueError(f"gap must be > 0 s, got {gap}")
+    w, d, length = 3.65, 1.72, 4.2
+    road = StraightRoad(
+        lane_width=w,
+        lanes=(Lane(centre_y=0.0, direction=1), Lane(centre_y=w, direction=1)),
+        edge_right_y=-w / 2,
+        edge_left_y=1.5 * w,
+    )
+    return Scenario(
+        name="front-to-rear",
+        dt=dt,
+        n_steps=n_steps,
+        road=road,
+        ego=VehicleInit(x=0.0, y=0.0, v=speed),
+        other=VehicleInit(x=speed * gap + length, y=0.0, v=speed),
+        other_script=BrakingScript(),
+        other_norms=(LaneNorm(centre_y=0.0, normal_half_width=(w - d) / 2, marginal_width=0.2 * d),),
+        onset_time=0.8,
+        driver_overrides={"prediction": {"w_sd_model": 0.0045}},
+        condition={"speed": speed, "gap": gap},
+    )

@@ -1,0 +1,69 @@
+"""Kinematic bicycle model shared by the world and the driver's generative model.
+
+State layout (last axis, 5): ``x [m], y [m], theta [rad], delta [rad], v [m/s]`` with the
+reference point at the vehicle centre (mid-wheelbase, lf = lr). Control (last axis, 2):
+``a [m/s^2]`` longitudinal acceleration, ``omega [rad/s]`` steering rate. All functions are
+pure ``jax.numpy`` and broadcast over leading axes.
+
+Discretisation (spec/model.md §2.2 leaves it open; our choice, documented in docs/model_choices.md):
+controls are clipped inside the dynamics (|a| <= a_max, |omega| <= w_max, |delta| <= delta_max),
+no reversing (a_eff = max(a, -v/dt)), speed and steering angle are linear within a step, and
+heading and position use the trapezoid rule. This reproduces the straight-line trapezoid
+x(t+dt) = x + dt (v + v')/2 that the paper's Source Data show exactly
+(spec/source_data_scenarios.md §1.3–1.4).
+"""
+
+from __future__ import annotations
+
+import math
+
+import jax.numpy as jnp
+
+from aidm._model import StrictModel, param
+
+
+class VehicleParams(StrictModel):
+    """Geometry and limits of both vehicles (paper Table 1 and the released code)."""
+
+    length: float = param(4.2, "m", "Paper Table 1", "vehicle length", gt=0)
+    width: float = param(1.72, "m", "Paper Table 1", "vehicle width d", gt=0)
+    lf: float = param(2.1, "m", "Code (lf)", "centre to front axle", gt=0)
+    lr: float = param(2.1, "m", "Code (lr)", "centre to rear axle", gt=0)
+    a_max: float = param(8.0, "m/s^2", "Code (a_max)", "acceleration/braking limit", gt=0)
+    w_max: float = param(1.22, "rad/s", "Code (w_max)", "steering-rate limit", gt=0)
+    delta_max: float = param(math.pi / 4, "rad", "Code (bicycle.py)", "steering-angle limit", gt=0)
+    v_max: float = param(60.0, "m/s", "our choice (TrackB value)", "speed limit", gt=0)
+
+
+def bicycle_step(state, control, dt, lf, lr, a_max, w_max, delta_max, v_max):
+    """Advance the bicycle one step.
+
+    Args:
+      state: (..., 5) ``x, y, theta, delta, v``.
+      control: (..., 2) ``a, omega`` (clipped to the limits here).
+      dt: step [s]; lf, lr [m]; a_max [m/s^2]; w_max [rad/s]; delta_max [rad]; v_max [m/s].
+
+    Returns:
+      (new_state (..., 5), a_eff (...)) where ``a_eff`` is the acceleration actually applied
+      after the no-reversing guard (what the world records as the vehicle's acceleration).
+    """
+    x, y, th, de, v = (state[..., i] for i in range(5))
+    a = jnp.clip(control[..., 0], -a_max, a_max)
+    w = jnp.clip(control[..., 1], -w_max, w_max)
+    a_eff = jnp.maximum(a, -v / dt)  # never reverse
+    v1 = jnp.clip(v + a_eff * dt, 0.0, v_max)
+    a_eff = (v1 - v) / dt
+    de1 = jnp.clip(de + w * dt, -delta_max, delta_max)
+    ratio = lr / (lf + lr)
+    b0 = jnp.arctan(ratio * jnp.tan(de))
+    b1 = jnp.arctan(ratio * jnp.tan(de1))
+    th1 = th + 0.5 * dt * (v * jnp.sin(b0) + v1 * jnp.sin(b1)) / lr
+    x1 = x + 0.5 * dt * (v * jnp.cos(th + b0) + v1 * jnp.cos(th1 + b1))
+    y1 = y + 0.5 * dt * (v * jnp.sin(th + b0) + v1 * jnp.sin(th1 + b1))
+    return jnp.stack([x1, y1, th1, de1, v1], axis=-1), a_eff
+
+
+def lateral_acceleration(state, lf, lr):
+    """Kinematic lateral acceleration v * dtheta/dt = v^2 sin(beta) / lr [m/s^2], shape (...)."""
+    beta = jnp.arctan(lr / (lf + lr) * jnp.tan(state[..., 3]))
+    return state[..., 4] ** 2 * jnp.sin(beta) / lr
