@@ -18,6 +18,7 @@ from __future__ import annotations
 import jax.numpy as jnp
 
 from aidm.agent import layout as L
+from aidm.fastmath import atan
 
 
 def relative_motion(ego, ov):
@@ -44,7 +45,7 @@ def looming(lon, v_c, a_c, width):
     """Visual angle phi [rad], its rate [rad/s] and second derivative [rad/s^2]; each (...)."""
     lon = jnp.maximum(lon, 1e-3)
     den = lon**2 + width**2 / 4
-    phi = 2 * jnp.arctan(width / (2 * lon))
+    phi = 2 * atan(width / (2 * lon))
     dphi = width * v_c / den
     ddphi = width * a_c / den + 2 * width * lon * v_c**2 / den**2
     return phi, dphi, ddphi

@@ -46,7 +46,7 @@ def make_transition(p_n, n_norm: int, norm_horizon: int, dt: float):
         def hold(_, s5):
             return _advance(num, dt, s5, ctrl)[0]
 
-        projected = jax.lax.fori_loop(0, norm_horizon - 1, hold, nxt5)
+        projected = jax.lax.fori_loop(0, norm_horizon - 1, hold, nxt5, unroll=True)
         w_now = p_n(num, ov)[..., None]
         w_next = p_n(num, nxt5)
         w_long = p_n(num, projected)

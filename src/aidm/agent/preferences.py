@@ -24,7 +24,8 @@ import math
 import jax
 import jax.numpy as jnp
 
-from aidm.agent.perception import looming, relative_motion
+from aidm.agent.perception import looming
+from aidm.fastmath import cummin
 from aidm.world.vehicle import bicycle_step, lateral_acceleration
 
 COMPONENTS = ("speed", "effort", "steering", "lateral", "heading", "gaze", "collision_safety", "epistemic")
@@ -39,7 +40,7 @@ def ego_rollout(num, dt, ego0, policies):
         return nxt, nxt
 
     start = jnp.broadcast_to(ego0, policies.shape[:1] + (5,))
-    _, traj = jax.lax.scan(body, start, jnp.swapaxes(policies, 0, 1))
+    _, traj = jax.lax.scan(body, start, jnp.swapaxes(policies, 0, 1), unroll=True)
     return jnp.swapaxes(traj, 0, 1)
 
 
@@ -68,14 +69,6 @@ def make_pragmatic(dt: float, road, one_sided: bool,
     lanes = (jnp.asarray(c_np), jnp.asarray(d_np), road.lane_width)
     edge_right, edge_left = road.edge_right_y, road.edge_left_y
 
-    def severity(num, v_e, th_e, v_o, th_o):
-        pr = num.preferences
-        if severity_form == "code":
-            rel = jnp.abs(v_e * jnp.cos(th_e) - v_o * jnp.cos(th_o))
-        else:
-            rel = v_e - v_o * jnp.cos(th_e - th_o)
-        return pr.severity_floor + (1 - pr.severity_floor) * rel / pr.severity_ref_speed
-
     def bookkeeping_cost(num, y0, straddle, lane):
         """(M, H) aborted-lane-change and lingering penalties along each roll-out."""
         pr = num.preferences
@@ -93,7 +86,7 @@ def make_pragmatic(dt: float, road, one_sided: bool,
 
         m = straddle.shape[0]
         init = (jnp.where(straddle0, 1, 0) * jnp.ones(m, dtype=jnp.int32), jnp.broadcast_to(lane0, (m,)))
-        _, cost = jax.lax.scan(body, init, (straddle.T, lane.T))
+        _, cost = jax.lax.scan(body, init, (straddle.T, lane.T), unroll=True)
         return cost.T
 
     def pragmatic(num, ctx, policies):
@@ -128,15 +121,33 @@ def make_pragmatic(dt: float, road, one_sided: bool,
         else:
             heading = jnp.zeros(policies.shape[0])
 
-        # Conflict terms per (policy, step, particle) on sampled observations.
-        e = ego[:, :, None, :] + ctx["ego_noise"][None]  # (M, H, N, 5)
-        o = ctx["ov_obs"][None]  # (1, H, N, 7)
-        lon, lat, v_c, _ = relative_motion(e, o)
+        # Conflict terms per (policy, step, particle) on sampled observations. Trigonometry is
+        # taken per (policy, step) and per (step, particle) and combined by the angle-sum
+        # identities (exact), so the (M, H, N) work is arithmetic plus one arctan.
+        noise, o = ctx["ego_noise"], ctx["ov_obs"]  # (H, N, 5), (H, N, 7)
+        c_p, s_p = jnp.cos(ego[..., 2])[..., None], jnp.sin(ego[..., 2])[..., None]  # (M, H, 1)
+        c_n, s_n = jnp.cos(noise[..., 2]), jnp.sin(noise[..., 2])  # (H, N)
+        cos_e = c_p * c_n - s_p * s_n
+        sin_e = s_p * c_n + c_p * s_n
+        ex = ego[..., 0, None] + noise[..., 0]
+        ey = ego[..., 1, None] + noise[..., 1]
+        ev = ego[..., 4, None] + noise[..., 4]
+        cos_o, sin_o = jnp.cos(o[..., 2]), jnp.sin(o[..., 2])
+        dx, dy = o[..., 0] - ex, o[..., 1] - ey
+        lon = dx * cos_e + dy * sin_e
+        lat = dy * cos_e - dx * sin_e
+        rel = cos_o * cos_e + sin_o * sin_e  # cos(theta_o - theta_e)
+        v_o = o[..., 4]
+        v_c = ev - v_o * rel
         length = vp.lf + vp.lr
         d = vp.width
         box = pr.collision_box_factor
         collide = (jnp.abs(lat) <= box * d) & (jnp.abs(lon) <= box * length)
-        sev = severity(num, e[..., 4], e[..., 2], o[..., 4], o[..., 2])
+        if severity_form == "code":
+            rel_speed = jnp.abs(ev * cos_e - v_o * cos_o)
+        else:
+            rel_speed = ev - v_o * rel
+        sev = pr.severity_floor + (1 - pr.severity_floor) * rel_speed / pr.severity_ref_speed
         in_path = (lon > 0) & (jnp.abs(lat) < pr.conflict_gate_widths * d)
         phi, dphi, _ = looming(lon, v_c, 0.0, d)
         inv_tau = dphi / phi
@@ -145,16 +156,14 @@ def make_pragmatic(dt: float, road, one_sided: bool,
         tau_term = -0.5 * ((inv_tau - pr.inverse_tau_mean) / pr.inverse_tau_sd) ** 2
         f_coll = jnp.where(collide, pr.g_collision * sev, jnp.where(in_path, tau_term, 0.0))
         if running_min:
-            f_coll = jax.lax.cummin(f_coll, axis=1)
+            f_coll = cummin(f_coll, axis=1)
 
-        same_dir = jnp.cos(o[..., 2] - e[..., 2]) > 0
-        ahead = lon >= length
-        brake_ok = ahead & (jnp.abs(lat) <= box * d) & same_dir
+        brake_ok = (lon >= length) & (jnp.abs(lat) <= box * d) & (rel > 0)
         a_test = jnp.minimum(o[..., 5], pr.a_ov_min)
         a_e = jnp.minimum(a, 0.0)[..., None]
-        v_ov_lon = o[..., 4] * jnp.cos(o[..., 2] - e[..., 2])
-        v_react = e[..., 4] + a_e * pr.t_react
-        d_react = lon - v_ov_lon**2 / (2 * a_test) - e[..., 4] * pr.t_react - 0.5 * a_e * pr.t_react**2
+        v_ov_lon = v_o * rel
+        v_react = ev + a_e * pr.t_react
+        d_react = lon - v_ov_lon**2 / (2 * a_test) - ev * pr.t_react - 0.5 * a_e * pr.t_react**2
         room = jnp.maximum(d_react - box * length, 0.0)
         unsafe = jnp.maximum(v_react, 0.0) ** 2 > 2 * pr.ego_max_brake * room
         safety = jnp.where(brake_ok & unsafe, pr.safety_factor * pr.g_collision * sev, 0.0)

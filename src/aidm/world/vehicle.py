@@ -54,16 +54,22 @@ def bicycle_step(state, control, dt, lf, lr, a_max, w_max, delta_max, v_max):
     v1 = jnp.clip(v + a_eff * dt, 0.0, v_max)
     a_eff = (v1 - v) / dt
     de1 = jnp.clip(de + w * dt, -delta_max, delta_max)
+    # beta = atan(ratio tan delta): use sin/cos of beta algebraically (exact) instead of atan.
     ratio = lr / (lf + lr)
-    b0 = jnp.arctan(ratio * jnp.tan(de))
-    b1 = jnp.arctan(ratio * jnp.tan(de1))
-    th1 = th + 0.5 * dt * (v * jnp.sin(b0) + v1 * jnp.sin(b1)) / lr
-    x1 = x + 0.5 * dt * (v * jnp.cos(th + b0) + v1 * jnp.cos(th1 + b1))
-    y1 = y + 0.5 * dt * (v * jnp.sin(th + b0) + v1 * jnp.sin(th1 + b1))
+    u0 = ratio * jnp.tan(de)
+    u1 = ratio * jnp.tan(de1)
+    r0 = 1.0 / jnp.sqrt(1.0 + u0 * u0)
+    r1 = 1.0 / jnp.sqrt(1.0 + u1 * u1)
+    sb0, cb0, sb1, cb1 = u0 * r0, r0, u1 * r1, r1
+    th1 = th + 0.5 * dt * (v * sb0 + v1 * sb1) / lr
+    c0, s0 = jnp.cos(th), jnp.sin(th)
+    c1, s1 = jnp.cos(th1), jnp.sin(th1)
+    x1 = x + 0.5 * dt * (v * (c0 * cb0 - s0 * sb0) + v1 * (c1 * cb1 - s1 * sb1))
+    y1 = y + 0.5 * dt * (v * (s0 * cb0 + c0 * sb0) + v1 * (s1 * cb1 + c1 * sb1))
     return jnp.stack([x1, y1, th1, de1, v1], axis=-1), a_eff
 
 
 def lateral_acceleration(state, lf, lr):
     """Kinematic lateral acceleration v * dtheta/dt = v^2 sin(beta) / lr [m/s^2], shape (...)."""
-    beta = jnp.arctan(lr / (lf + lr) * jnp.tan(state[..., 3]))
-    return state[..., 4] ** 2 * jnp.sin(beta) / lr
+    u = lr / (lf + lr) * jnp.tan(state[..., 3])
+    return state[..., 4] ** 2 * (u / jnp.sqrt(1.0 + u * u)) / lr
