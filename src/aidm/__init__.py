@@ -6,8 +6,16 @@ Layers (each depends only on the ones listed before it): ``aidm.world`` (generat
 span eight orders of magnitude (costs 1e5, tie-breaking speed terms 1e-3).
 """
 
+import os
+
 import jax
 
 jax.config.update("jax_enable_x64", True)
+# Persistent compilation cache: the driver's step compiles once per static configuration
+# (tens of seconds); later processes load it from disk. AIDM_JAX_CACHE="" switches it off.
+_cache = os.environ.get("AIDM_JAX_CACHE", os.path.join(os.path.expanduser("~"), ".cache", "aidm", "jax"))
+if _cache:
+    jax.config.update("jax_compilation_cache_dir", _cache)
+    jax.config.update("jax_persistent_cache_min_compile_time_secs", 1.0)
 
 __version__ = "0.1.0"

@@ -30,7 +30,7 @@ from aidm.agent.bundle import numeric, static_key
 from aidm.agent.epistemic import epistemic_per_step
 from aidm.agent.norms import make_normative_probability
 from aidm.agent.params import DriverParams
-from aidm.agent.pedals import pedal_step
+from aidm.agent.pedals import pedal_step, project
 from aidm.agent.perception import planning_sds
 from aidm.agent.planner import make_cem
 from aidm.agent.prediction import make_predict, make_transition
@@ -93,20 +93,18 @@ def _build(params: DriverParams, road, norms, dt: float):
         pr.heading_penalty, pr.collision_running_min, pr.severity_form, pr.aborted_min_steps, pr.linger_free_steps,
     )
     n_elite = _n_elite(params)
-    cem_extend = make_cem(pl.n_policies, n_elite, pl.iterations_extend, pl.pedals.enabled, pl.pedals.hold_steps)
-    cem_replan = make_cem(pl.n_policies, n_elite, pl.iterations_replan, pl.pedals.enabled, pl.pedals.hold_steps)
+    cem_extend = make_cem(pl.n_policies, n_elite, pl.iterations_extend)
+    cem_replan = make_cem(pl.n_policies, n_elite, pl.iterations_replan)
+    pedals_on, hold = pl.pedals.enabled, pl.pedals.hold_steps
 
-    def efe_fn(num, ctx):
-        def evaluate(pols):
-            comps = pragmatic(num, ctx, pols)
-            ep = num.planner.epistemic_weight * ctx["epistemic"]
-            g = -comps.sum(axis=-1) - ep
-            return g, jnp.concatenate([comps, jnp.broadcast_to(ep, comps.shape[:1] + (1,))], axis=-1)
+    def efe(num, ctx, comps):
+        """EFE (M,) and the 8 components (M, 8) from the 7 pragmatic sums (M, 7)."""
+        ep = num.planner.epistemic_weight * ctx["epistemic"]
+        g = -comps.sum(axis=-1) - ep
+        return g, jnp.concatenate([comps, jnp.broadcast_to(ep, comps.shape[:1] + (1,))], axis=-1)
 
-        return evaluate
-
-    def init_sd(num):
-        return jnp.broadcast_to(jnp.stack([num.planner.a_sd_init, num.planner.w_sd_init]), (horizon, 2))
+    def init_sd(num, steps):
+        return jnp.broadcast_to(jnp.stack([num.planner.a_sd_init, num.planner.w_sd_init]), (steps, 2))
 
     @jax.jit
     def prepare(num, st, obs, key):
@@ -120,22 +118,40 @@ def _build(params: DriverParams, road, norms, dt: float):
         ego_noise = jax.random.normal(k_ego, (horizon, n, 5)) * sd[L.EGO]
         epistemic = epistemic_per_step(ov_pred, ov_obs, sd[L.OV], ego_noise, sd[L.EGO]).sum()
         ctx = {"ego0": ego0, "ego_noise": ego_noise, "ov_obs": ov_obs, "desired_speed": st.desired_speed, "epistemic": epistemic}
-        shifted = jnp.concatenate([st.policy[1:], jnp.zeros((1, 2))], axis=0)
-        free = jnp.arange(horizon) == horizon - 1
-        pol, _, comp = cem_extend(num, k_ext, efe_fn(num, ctx), jnp.zeros((horizon, 2)), init_sd(num), shifted, free, st.applied_accel, st.neutral_count)
+
+        # Extension: the previous plan without its executed first action is already
+        # pedal-feasible from the applied acceleration; score it once, then only the new last
+        # action of each candidate (equal to scoring the whole policies, tested).
+        prefix = st.policy[1:]
+        _, (a_end, count_end) = project(num, pedals_on, hold, prefix[:, 0], st.applied_accel, st.neutral_count)
+        prefix_out = pragmatic.prefix(num, ctx, prefix)
+
+        def evaluate_last(raw):
+            a, _ = project(num, pedals_on, hold, raw[..., 0], a_end, count_end)
+            dec = jnp.stack([a, raw[..., 1]], axis=-1)
+            g, comps = efe(num, ctx, pragmatic.last_step(num, ctx, prefix_out, dec[:, 0, :]))
+            return g, comps, dec
+
+        last, _, comp = cem_extend(num, k_ext, evaluate_last, jnp.zeros((1, 2)), init_sd(num, 1))
+        pol = jnp.concatenate([prefix, last], axis=0)
         summary = {
             "belief_mean": particles.mean(axis=0),
             "belief_sd": particles.std(axis=0),
             "predicted_ov_xy": ov_pred[..., :2],
             "planned_ego": ego_rollout(num, dt, ego0, pol[None])[0],
+            "ess": diag["ess"],
         }
         return particles, ctx, pol, comp, summary
 
     @jax.jit
     def replan(num, st, ctx, key):
-        zeros = jnp.zeros((horizon, 2))
-        free = jnp.ones(horizon, dtype=bool)
-        pol, _, comp = cem_replan(num, key, efe_fn(num, ctx), zeros, init_sd(num), zeros, free, st.applied_accel, st.neutral_count)
+        def evaluate(raw):
+            a, _ = project(num, pedals_on, hold, raw[..., 0], st.applied_accel, st.neutral_count)
+            dec = jnp.stack([a, raw[..., 1]], axis=-1)
+            g, comps = efe(num, ctx, pragmatic(num, ctx, dec))
+            return g, comps, dec
+
+        pol, _, comp = cem_replan(num, key, evaluate, jnp.zeros((horizon, 2)), init_sd(num, horizon))
         return pol, comp, ego_rollout(num, dt, ctx["ego0"], pol[None])[0]
 
     @jax.jit

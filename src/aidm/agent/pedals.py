@@ -65,5 +65,5 @@ def project(num, enabled: bool, hold_steps: int, a_seq, a_prev, count):
         a, c = pedal_step(num, hold_steps, a_p, c, a_des)
         return (a, c), a
 
-    (a_last, c_last), out = jax.lax.scan(body, (a_prev, count), jnp.moveaxis(a_seq, -1, 0), unroll=True)
+    (a_last, c_last), out = jax.lax.scan(body, (a_prev, count), jnp.moveaxis(a_seq, -1, 0), unroll=5)
     return jnp.moveaxis(out, 0, -1), (a_last, c_last)

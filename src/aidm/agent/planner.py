@@ -1,16 +1,16 @@
-"""Policy selection by the cross-entropy method over pedal-projected policies (model §7.3–7.4).
+"""Policy selection by the cross-entropy method (model §7.3–7.4).
 
-``make_cem(...)`` returns ``cem(num, key, efe, mean0, sd0, fixed, free, a_prev, count)``:
-``iterations`` rounds of sampling M policies (H, 2) from a diagonal Gaussian (only the steps
-where ``free`` is True are sampled; the others keep ``fixed``), clipping to the action limits,
-projecting the accelerations through the pedal constraints from the applied acceleration,
-scoring with ``efe`` (lower is better) and refitting mean and sd to the beta*M best projected
-samples. Returns the best policy seen over all iterations (the paper picks the best sample;
-whether "best" spans all iterations is not reported, and keeping the best can only help), its
-EFE and its components.
+``make_cem(n_policies, n_elite, iterations)`` returns ``cem(num, key, evaluate, mean0, sd0)``
+over decision arrays (T, 2) of ``a [m/s^2], omega [rad/s]``: ``iterations`` rounds of sampling
+M decisions from a diagonal Gaussian, clipping to the action limits, scoring with
+``evaluate(raw (M, T, 2)) -> (efe (M,), components (M, 8), projected (M, T, 2))`` (the
+evaluator applies the pedal projection), and refitting mean and sd to the beta*M best
+*projected* samples. Returns the best projected decision seen over all iterations (the paper
+picks the best sample; whether "best" spans all iterations is not reported, and keeping the
+best can only help), its EFE and its components.
 
-A full re-plan samples all H steps from N(0, 5^2) x N(0, 0.1^2) (K = 20); the extension keeps
-the shifted previous policy and samples only the new last action (K = 10).
+A full re-plan decides all H actions from N(0, 5^2) x N(0, 0.1^2) (K = 20); the extension
+decides only the new last action (T = 1, K = 10) behind the shifted previous plan.
 """
 
 from __future__ import annotations
@@ -18,40 +18,30 @@ from __future__ import annotations
 import jax
 import jax.numpy as jnp
 
-from aidm.agent.pedals import project
 
-
-def make_cem(n_policies: int, n_elite: int, iterations: int, pedals_enabled: bool, hold_steps: int):
-    def cem(num, key, evaluate, mean0, sd0, fixed, free, a_prev, count):
+def make_cem(n_policies: int, n_elite: int, iterations: int):
+    def cem(num, key, evaluate, mean0, sd0):
         vp = num.vehicle
-        horizon = mean0.shape[0]
-
-        def sample(k, mean, sd):
-            z = jax.random.normal(k, (n_policies, horizon, 2))
-            raw = jnp.where(free[None, :, None], mean + sd * z, fixed)
-            a = jnp.clip(raw[..., 0], -vp.a_max, vp.a_max)
-            w = jnp.clip(raw[..., 1], -vp.w_max, vp.w_max)
-            a, _ = project(num, pedals_enabled, hold_steps, a, a_prev, count)
-            return jnp.stack([a, w], axis=-1)
+        shape = (n_policies,) + mean0.shape
 
         def body(carry, k):
-            mean, sd, best_g, best_pol, best_comp = carry
-            pols = sample(k, mean, sd)
-            g, comps = evaluate(pols)
+            mean, sd, best_g, best_dec, best_comp = carry
+            raw = mean + sd * jax.random.normal(k, shape)
+            raw = jnp.stack([jnp.clip(raw[..., 0], -vp.a_max, vp.a_max), jnp.clip(raw[..., 1], -vp.w_max, vp.w_max)], axis=-1)
+            g, comps, dec = evaluate(raw)
             _, elite = jax.lax.top_k(-g, n_elite)
-            e = pols[elite]
+            e = dec[elite]
             mean = e.mean(axis=0)
             sd = jnp.maximum(e.std(axis=0), num.planner.min_sd)
             i = jnp.argmin(g)
             better = g[i] < best_g
             best_g = jnp.where(better, g[i], best_g)
-            best_pol = jnp.where(better, pols[i], best_pol)
+            best_dec = jnp.where(better, dec[i], best_dec)
             best_comp = jnp.where(better, comps[i], best_comp)
-            return (mean, sd, best_g, best_pol, best_comp), None
+            return (mean, sd, best_g, best_dec, best_comp), None
 
-        n_comp = 8
-        init = (mean0, sd0, jnp.inf, fixed, jnp.zeros(n_comp))
-        (_, _, g, pol, comp), _ = jax.lax.scan(body, init, jax.random.split(key, iterations))
-        return pol, g, comp
+        init = (mean0, sd0, jnp.inf, mean0, jnp.zeros(8))
+        (_, _, g, dec, comp), _ = jax.lax.scan(body, init, jax.random.split(key, iterations))
+        return dec, g, comp
 
     return cem

@@ -40,7 +40,7 @@ def ego_rollout(num, dt, ego0, policies):
         return nxt, nxt
 
     start = jnp.broadcast_to(ego0, policies.shape[:1] + (5,))
-    _, traj = jax.lax.scan(body, start, jnp.swapaxes(policies, 0, 1), unroll=True)
+    _, traj = jax.lax.scan(body, start, jnp.swapaxes(policies, 0, 1), unroll=5)
     return jnp.swapaxes(traj, 0, 1)
 
 
@@ -69,10 +69,16 @@ def make_pragmatic(dt: float, road, one_sided: bool,
     lanes = (jnp.asarray(c_np), jnp.asarray(d_np), road.lane_width)
     edge_right, edge_left = road.edge_right_y, road.edge_left_y
 
-    def bookkeeping_cost(num, y0, straddle, lane):
-        """(M, H) aborted-lane-change and lingering penalties along each roll-out."""
-        pr = num.preferences
+    def initial_carry(num, y0, m: int, n: int):
+        """Carry at the start of a roll-out: running collision minimum (M, N) = 0 (the
+        identity, every value is <= 0), straddle count (M,), lane before the straddle (M,)."""
         _, lane0, straddle0 = lane_cost(num, lanes, y0)
+        count = jnp.where(straddle0, 1, 0) * jnp.ones(m, dtype=jnp.int32)
+        return jnp.zeros((m, n)), count, jnp.broadcast_to(lane0, (m,))
+
+    def bookkeeping_cost(num, straddle, lane, count, lane_before):
+        """(M, T) aborted-lane-change and lingering penalties; returns (cost, count, lane)."""
+        pr = num.preferences
 
         def body(carry, inp):
             count, lane_before = carry
@@ -84,18 +90,22 @@ def make_pragmatic(dt: float, road, one_sided: bool,
             new_lane = jnp.where(s, lane_before, ln)
             return (new_count, new_lane), linger + abort_cost
 
-        m = straddle.shape[0]
-        init = (jnp.where(straddle0, 1, 0) * jnp.ones(m, dtype=jnp.int32), jnp.broadcast_to(lane0, (m,)))
-        _, cost = jax.lax.scan(body, init, (straddle.T, lane.T), unroll=True)
-        return cost.T
+        (count, lane_before), cost = jax.lax.scan(body, (count, lane_before), (straddle.T, lane.T), unroll=5)
+        return cost.T, count, lane_before
 
-    def pragmatic(num, ctx, policies):
+    def segment(num, desired_speed, noise, o, ego, actions, carry):
+        """Component sums over a segment of T consecutive steps.
+
+        ego (M, T, 5) states after each action, actions (M, T, 2), noise (T, N, 5) and o
+        (T, N, 7) the shared observation draws of those steps, carry from ``initial_carry``
+        or a previous segment. Returns ((M, 7) sums, carry).
+        """
         pr, vp = num.preferences, num.vehicle
-        ego = ego_rollout(num, dt, ctx["ego0"], policies)  # (M, H, 5)
-        a, w = policies[..., 0], policies[..., 1]
+        cm_in, count_in, lane_in = carry
+        a, w = actions[..., 0], actions[..., 1]
 
-        v_obs = ego[..., None, 4] + ctx["ego_noise"][None, ..., 4]  # (M, H, N)
-        speed = -0.5 * ((v_obs - ctx["desired_speed"]) / pr.speed_sd) ** 2
+        v_obs = ego[..., None, 4] + noise[None, ..., 4]  # (M, T, N)
+        speed = -0.5 * ((v_obs - desired_speed) / pr.speed_sd) ** 2
         speed = speed.mean(-1).sum(-1)
 
         a_long = jnp.where(a > 0, pr.positive_accel_factor * a, a)
@@ -110,8 +120,10 @@ def make_pragmatic(dt: float, road, one_sided: bool,
         half_d = vp.width / 2
         off_road = (y - half_d < edge_right) | (y + half_d > edge_left)
         lateral = jnp.where(off_road, pr.g_leave_road, lane)
+        count, lane_before = count_in, lane_in
         if bookkeeping:
-            lateral = lateral + bookkeeping_cost(num, ctx["ego0"][1], straddle & ~off_road, nearest)
+            extra, count, lane_before = bookkeeping_cost(num, straddle & ~off_road, nearest, count_in, lane_in)
+            lateral = lateral + extra
         lateral = lateral.sum(-1)
 
         if heading_penalty:
@@ -119,14 +131,13 @@ def make_pragmatic(dt: float, road, one_sided: bool,
             excess = jnp.clip((jnp.abs(ego[..., 2]) - free) / (full - free), 0.0, 1.0)
             heading = (pr.g_leave_road * excess).sum(-1)
         else:
-            heading = jnp.zeros(policies.shape[0])
+            heading = jnp.zeros(actions.shape[0])
 
         # Conflict terms per (policy, step, particle) on sampled observations. Trigonometry is
         # taken per (policy, step) and per (step, particle) and combined by the angle-sum
-        # identities (exact), so the (M, H, N) work is arithmetic plus one arctan.
-        noise, o = ctx["ego_noise"], ctx["ov_obs"]  # (H, N, 5), (H, N, 7)
-        c_p, s_p = jnp.cos(ego[..., 2])[..., None], jnp.sin(ego[..., 2])[..., None]  # (M, H, 1)
-        c_n, s_n = jnp.cos(noise[..., 2]), jnp.sin(noise[..., 2])  # (H, N)
+        # identities (exact), so the (M, T, N) work is arithmetic plus one arctan.
+        c_p, s_p = jnp.cos(ego[..., 2])[..., None], jnp.sin(ego[..., 2])[..., None]  # (M, T, 1)
+        c_n, s_n = jnp.cos(noise[..., 2]), jnp.sin(noise[..., 2])  # (T, N)
         cos_e = c_p * c_n - s_p * s_n
         sin_e = s_p * c_n + c_p * s_n
         ex = ego[..., 0, None] + noise[..., 0]
@@ -155,8 +166,10 @@ def make_pragmatic(dt: float, road, one_sided: bool,
             inv_tau = jnp.maximum(inv_tau, pr.inverse_tau_mean)
         tau_term = -0.5 * ((inv_tau - pr.inverse_tau_mean) / pr.inverse_tau_sd) ** 2
         f_coll = jnp.where(collide, pr.g_collision * sev, jnp.where(in_path, tau_term, 0.0))
+        cm_out = cm_in
         if running_min:
-            f_coll = cummin(f_coll, axis=1)
+            f_coll = jnp.minimum(cummin(f_coll, axis=1), cm_in[:, None, :])
+            cm_out = f_coll[:, -1, :]
 
         brake_ok = (lon >= length) & (jnp.abs(lat) <= box * d) & (rel > 0)
         a_test = jnp.minimum(o[..., 5], pr.a_ov_min)
@@ -170,6 +183,34 @@ def make_pragmatic(dt: float, road, one_sided: bool,
         coll_safety = (f_coll + safety).mean(-1).sum(-1)
 
         gaze = jnp.zeros_like(speed)
-        return jnp.stack([speed, effort, steering, lateral, heading, gaze, coll_safety], axis=-1)
+        sums = jnp.stack([speed, effort, steering, lateral, heading, gaze, coll_safety], axis=-1)
+        return sums, (cm_out, count, lane_before)
 
+    def pragmatic(num, ctx, policies):
+        """(M, 7) components of full (M, H, 2) policies."""
+        ego = ego_rollout(num, dt, ctx["ego0"], policies)
+        carry = initial_carry(num, ctx["ego0"][1], policies.shape[0], ctx["ov_obs"].shape[1])
+        sums, _ = segment(num, ctx["desired_speed"], ctx["ego_noise"], ctx["ov_obs"], ego, policies, carry)
+        return sums
+
+    def prefix(num, ctx, actions):
+        """Score the shared first H-1 actions (H-1, 2) once: (sums (7,), carry, last ego state)."""
+        pols = actions[None]
+        ego = ego_rollout(num, dt, ctx["ego0"], pols)
+        carry = initial_carry(num, ctx["ego0"][1], 1, ctx["ov_obs"].shape[1])
+        sums, carry = segment(num, ctx["desired_speed"], ctx["ego_noise"][:-1], ctx["ov_obs"][:-1], ego, pols, carry)
+        return sums[0], carry, ego[0, -1]
+
+    def last_step(num, ctx, prefix_out, last):
+        """(M, 7) components of the policies prefix + last (M, 2); equal to ``pragmatic`` on them."""
+        sums0, (cm, count, lane_before), ego_end = prefix_out
+        m = last.shape[0]
+        pols = last[:, None, :]
+        ego = ego_rollout(num, dt, ego_end, pols)
+        carry = (jnp.broadcast_to(cm, (m,) + cm.shape[1:]), jnp.broadcast_to(count, (m,)), jnp.broadcast_to(lane_before, (m,)))
+        sums, _ = segment(num, ctx["desired_speed"], ctx["ego_noise"][-1:], ctx["ov_obs"][-1:], ego, pols, carry)
+        return sums + sums0[None, :]
+
+    pragmatic.prefix = prefix
+    pragmatic.last_step = last_step
     return pragmatic
