@@ -35,7 +35,7 @@ def bandwidth_factor(var, n: int, degenerate: float, rule: str):
     return (4.0 / (d + 2)) ** (1.0 / (d + 4)) * n ** (-1.0 / (d + 4))
 
 
-def make_update(transition, dt: float, n: int, use_looming: bool, rule: str):
+def make_update(transition, dt: float, n: int, use_looming: bool, rule: str, ddphi_mode: str = "zero-velocity"):
     """Build ``update(num, particles, obs, prev_action, key) -> (particles, diagnostics)``."""
 
     def update(num, particles, obs, prev_action, key):
@@ -52,13 +52,13 @@ def make_update(transition, dt: float, n: int, use_looming: bool, rule: str):
         width = vp.width
         a_ego = prev_action[0]
         applicable = looming_applicable(obs, num, width)
-        o, _ = perceive(obs, a_ego, num, width, use_looming, applicable)
+        o, _ = perceive(obs, a_ego, num, width, use_looming, applicable, observation=True)
 
-        def observe_mean(s):
-            return perceive(s, a_ego, num, width, use_looming, applicable)[0]
+        def predicted(s):
+            return perceive(s, a_ego, num, width, use_looming, applicable, ddphi_mode=ddphi_mode)
 
-        means, sds = jax.vmap(lambda s: perceive(s, a_ego, num, width, use_looming, applicable))(prior)
-        jac = jax.vmap(jax.jacfwd(observe_mean))(prior)  # (N, 12, 12)
+        means, sds = jax.vmap(predicted)(prior)
+        jac = jax.vmap(jax.jacfwd(lambda s: predicted(s)[0]))(prior)  # (N, 12, 12)
         cov_o = jnp.einsum("nij,j,nkj->nik", jac, kernel_var, jac) + jax.vmap(jnp.diag)(sds**2)
         chol = jnp.linalg.cholesky(cov_o)
         innov = o[None, :] - means

@@ -35,7 +35,10 @@ class PerceptionParams(StrictModel):
     dphi_sd: float = param(1e-3, "rad/s", "SI Eq. 37 via Review", "looming-rate noise, base (d_LA_sd)", gt=0)
     ddphi_sd: float = param(1e-3, "rad/s^2", "our choice (NOT FOUND, dd_LA_sd)", "looming-acceleration noise, base", gt=0)
     subthreshold_dphi_sd_factor: float = param(2.0, "x threshold", "Review (meeting notes)", "sd of the dphi channel below threshold", gt=0)
-    subthreshold_ddphi_sd: float = param(0.0043, "rad/s^2", "our choice (NOT FOUND)", "sd of the ddphi channel below threshold (absolute)", gt=0)
+    subthreshold_ddphi_mode: Literal["zero-velocity", "zero"] = param(
+        "zero-velocity", "-", "Paper Methods (our reading; NOT FOUND)",
+        "below threshold a particle's predicted ddphi is its value at zero relative velocity, d a_c/D ('zero-velocity'), or 0 ('zero'); the observation's is always 0")
+    subthreshold_ddphi_sd: float = param(5e-4, "rad/s^2", "calibrated (NOT FOUND): 0.2 m/s^2 belief spread at 26.7 m", "sd of the ddphi channel below threshold (absolute)", gt=0)
     ego_lateral_clamp_sd: float = param(1e-6, "m, rad", "Code", "ego y, theta, delta sd in the planning layout", gt=0)
     world_noise_factor: float = param(0.001, "-", "Code (Decoder_true)", "true-world noise = assumed x this", ge=0)
 

@@ -73,7 +73,7 @@ def looming_applicable(s, num, width):
     return (lon > 0) & (jnp.abs(lat) < num.perception.perception_gate_widths * width)
 
 
-def perceive(s, a_ego, num, width, use_looming: bool, applicable):
+def perceive(s, a_ego, num, width, use_looming: bool, applicable, observation: bool = False, ddphi_mode: str = "zero-velocity"):
     """Mean and sd of the perception-layout observation of state ``s``.
 
     Args:
@@ -81,6 +81,10 @@ def perceive(s, a_ego, num, width, use_looming: bool, applicable):
       a_ego: ego acceleration executed over the last step [m/s^2] (enters ddphi).
       use_looming: static switch (the ``no-looming`` variant sets it False).
       applicable: traced bool, looming applicability decided on the observation.
+      observation: static; True when ``s`` is the observation itself (below threshold its
+        dphi and ddphi become 0: nothing about the relative motion is perceived), False for a
+        particle's predicted observation (below threshold dphi -> 0 and ddphi -> its value at
+        zero relative velocity, d a_c / D, with ``ddphi_mode`` 'zero-velocity', or 0 with 'zero').
     Returns:
       mean (12,), sd (12,).
     """
@@ -92,7 +96,11 @@ def perceive(s, a_ego, num, width, use_looming: bool, applicable):
     phi, dphi, ddphi = looming(lon, v_c, a_ego - a_ov_lon, width)
     below = jnp.abs(dphi) < p.looming_threshold
     dphi_m = jnp.where(below, 0.0, dphi)
-    ddphi_m = jnp.where(below, 0.0, ddphi)
+    if observation or ddphi_mode == "zero":
+        ddphi_sub = 0.0
+    else:
+        ddphi_sub = width * (a_ego - a_ov_lon) / (jnp.maximum(lon, 1e-3) ** 2 + width**2 / 4)
+    ddphi_m = jnp.where(below, ddphi_sub, ddphi)
     f = p.noise_factor
     sd_dphi = jnp.where(below, p.subthreshold_dphi_sd_factor * p.looming_threshold, p.dphi_sd * f)
     sd_ddphi = jnp.where(below, p.subthreshold_ddphi_sd, p.ddphi_sd * f)
