@@ -63,6 +63,7 @@ class StepInfo(NamedTuple):
     predicted_ov_xy: np.ndarray  # (H, N, 2) predicted OV centre positions
     planned_ego: np.ndarray  # (H, 5) planned ego states
     policy: np.ndarray  # (H, 2)
+    particles: np.ndarray  # (N, 12) belief particles after the update
 
 
 _CACHE: dict = {}
@@ -229,5 +230,6 @@ class Driver:
             predicted_ov_xy=np.asarray(summary["predicted_ov_xy"]),
             planned_ego=np.asarray(planned_ego),
             policy=np.asarray(pol),
+            particles=np.asarray(particles),
         )
         return np.asarray(action), new_state, info

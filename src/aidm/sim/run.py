@@ -32,7 +32,7 @@ def run(scenario: Scenario, params: DriverParams, seed: int = 0, *, driver: Driv
     state = world.reset()
     obs = world.observe(state, rng, noise_sd)
     dstate = driver.init(obs, jax.random.fold_in(key, 10_000_000))
-    rec: dict[str, list] = {k: [] for k in ("t", "ego", "other", "action", "surprise", "evidence", "replanned", "cref", "cexe", "bm", "bs", "coll", "dep", "pred", "plan")}
+    rec: dict[str, list] = {k: [] for k in ("t", "ego", "other", "action", "surprise", "evidence", "replanned", "cref", "cexe", "bm", "bs", "coll", "dep", "pred", "plan", "particles")}
     timing: dict[str, list[float]] = {"extend": [], "replan": []}
     for k in range(scenario.n_steps):
         if k > 0:
@@ -55,6 +55,7 @@ def run(scenario: Scenario, params: DriverParams, seed: int = 0, *, driver: Driv
         rec["dep"].append(world.departed(state))
         rec["pred"].append(info.predicted_ov_xy)
         rec["plan"].append(info.planned_ego)
+        rec["particles"].append(info.particles)
         state = world.step(state, action)
     meta = {"scenario": scenario.name, "condition": scenario.condition, "seed": seed, "dt": scenario.dt, "onset_time": scenario.onset_time}
     a = np.asarray
@@ -63,5 +64,5 @@ def run(scenario: Scenario, params: DriverParams, seed: int = 0, *, driver: Driv
         surprise=a(rec["surprise"]), evidence=a(rec["evidence"]), replanned=a(rec["replanned"]),
         components_reference=a(rec["cref"]), components_executed=a(rec["cexe"]),
         belief_mean=a(rec["bm"]), belief_sd=a(rec["bs"]), collided=a(rec["coll"]), departed=a(rec["dep"]),
-        predicted_ov_xy=a(rec["pred"]), planned_ego=a(rec["plan"]), meta=meta, timing=timing,
+        predicted_ov_xy=a(rec["pred"]), planned_ego=a(rec["plan"]), belief_particles=a(rec["particles"]), meta=meta, timing=timing,
     )

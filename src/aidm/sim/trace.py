@@ -47,6 +47,7 @@ class Trace:
     departed: np.ndarray  # (T,) bool, ego body across a road edge at t_k
     predicted_ov_xy: np.ndarray  # (T, H, N, 2)
     planned_ego: np.ndarray  # (T, H, 5)
+    belief_particles: np.ndarray | None = None  # (T, N, 12), optional
     meta: dict[str, Any] = field(default_factory=dict)
     timing: dict[str, list[float]] = field(default_factory=dict)
 
@@ -84,6 +85,8 @@ class Trace:
             flat = self.predicted_ov_xy.reshape(len(self.t), -1)
             table = table.append_column("predicted_ov_xy", pa.array(list(flat), type=pa.list_(pa.float64())))
             table = table.append_column("planned_ego", pa.array(list(self.planned_ego.reshape(len(self.t), -1)), type=pa.list_(pa.float64())))
+            if self.belief_particles is not None:
+                table = table.append_column("belief_particles", pa.array(list(self.belief_particles.reshape(len(self.t), -1)), type=pa.list_(pa.float64())))
         units = {k: _unit_of(k) for k in table.column_names}
         md = {b"aidm.units": json.dumps(units).encode(), b"aidm.meta": json.dumps(self.meta, default=str).encode()}
         if particles:
