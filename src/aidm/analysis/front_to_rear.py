@@ -1,0 +1,185 @@
+"""Measurements of one front-to-rear run (spec/experiments.md §6.1 (d), (e) and §2.1).
+
+Small pure functions of a ``Trace``; each states its definition. These are the deposit-style
+proxies of the OSF analysis, not the paper's piecewise-linear brake response time. Times are
+in seconds; a measurement that does not occur in the run is ``None``.
+
+Step conventions: arrays are indexed by step k at t_k = k dt (``aidm.sim.trace``). The lead's
+acceleration ``other[k, 5]`` is the acceleration it applied over the step ending at t_k, and
+``action[k]`` is what the ego executes over [t_k, t_k + dt]. "At or after onset" means
+k >= k_onset; a run without a lead onset has no "after onset" (every such measure is
+``None`` and the outcome can only be leave_road, collision, braking_pre or none).
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from aidm.agent import layout as L
+from aidm.sim.trace import Trace
+
+ONSET_ACCEL = -0.1
+"""m/s^2: the lead's braking onset is the first step with a_OV below this (§2.3)."""
+PERCEIVED_ACCEL = -0.5
+"""m/s^2: the lead's braking is perceived when the belief mean of a_OV drops below this (§6.1 d)."""
+BRAKE_ACCEL = -1.0
+"""m/s^2: the ego brakes at an executed a_long at or below this (§6.1 d)."""
+LOOMING_THRESHOLD = 0.00215
+"""rad/s: detection threshold phi0 on the looming rate (Paper Table 1)."""
+VEHICLE_WIDTH = 1.72
+"""m: vehicle width d (Paper Table 1)."""
+LANE_LINE_Y = 1.825
+"""m: lane line between the ego lane (y = 0) and the left lane (y = 3.65), w / 2 (§2.1)."""
+STEER_LATERAL = 0.5
+"""m: a braking run "also steered" when max |y_ego| after onset reaches this. Our choice: the
+spec leaves the steering threshold of brake_steer_post open (§6.1 e)."""
+
+OUTCOMES = ("leave_road", "collision", "braking_pre", "lane_change", "brake_steer", "brake_only", "none")
+
+
+def _first(mask: np.ndarray, start: int = 0) -> int | None:
+    """First index k >= start where mask is true, else None."""
+    hits = np.flatnonzero(np.asarray(mask, dtype=bool)[start:])
+    return int(hits[0]) + start if hits.size else None
+
+
+def lead_onset_step(trace: Trace, threshold: float = ONSET_ACCEL) -> int | None:
+    """First step k with the lead's true acceleration other[k, 5] < threshold (-0.1 m/s^2)."""
+    return _first(trace.other[:, 5] < threshold)
+
+
+def lead_onset_time(trace: Trace, threshold: float = ONSET_ACCEL) -> float | None:
+    """t at ``lead_onset_step`` [s] (0.8 s in every deposited run)."""
+    k = lead_onset_step(trace, threshold)
+    return None if k is None else float(trace.t[k])
+
+
+def _after_onset(trace: Trace, onset: int | None, mask: np.ndarray) -> float | None:
+    """Time from onset to the first k >= onset where mask holds [s]."""
+    if onset is None:
+        return None
+    k = _first(mask, onset)
+    return None if k is None else round(float(trace.t[k] - trace.t[onset]), 9)
+
+
+def perception_delay(trace: Trace, threshold: float = PERCEIVED_ACCEL) -> float | None:
+    """Time from the lead onset to the first step k >= onset at which the belief mean of the
+    lead's acceleration (belief_mean[k, 10], mean over the particles) is below ``threshold``
+    (-0.5 m/s^2) [s]; the deposit counts this in steps (= this / dt)."""
+    return _after_onset(trace, lead_onset_step(trace), trace.belief_mean[:, L.OV_A] < threshold)
+
+
+def replan_times(trace: Trace) -> list[float]:
+    """Times t_k of every full re-plan (the steps with E >= 1, or every step without
+    accumulation) [s]."""
+    return [float(t) for t in trace.t[np.asarray(trace.replanned, dtype=bool)]]
+
+
+def first_replan_after_onset(trace: Trace) -> float | None:
+    """Time from the lead onset to the first re-plan at or after it [s] (§6.1 d "re-plan
+    onset": the first step at which the executed plan is a new plan, not the extended one)."""
+    return _after_onset(trace, lead_onset_step(trace), trace.replanned)
+
+
+def brake_onset(trace: Trace, threshold: float = BRAKE_ACCEL) -> float | None:
+    """Time from the lead onset to the first executed a_long <= ``threshold`` (-1 m/s^2) at or
+    after the onset [s] (§6.1 d)."""
+    return _after_onset(trace, lead_onset_step(trace), trace.action[:, 0] <= threshold)
+
+
+def min_acceleration_after_onset(trace: Trace) -> float | None:
+    """Minimum executed a_long over the steps k >= onset [m/s^2] (Fig. 3e "lowest observed
+    deceleration", §6.1 b)."""
+    k = lead_onset_step(trace)
+    return None if k is None else float(np.min(trace.action[k:, 0]))
+
+
+def looming_rate(trace: Trace, width: float = VEHICLE_WIDTH) -> np.ndarray:
+    """(T,) true looming rate d (v_ego - v_lead) / (dx^2 + d^2 / 4) [rad/s] with dx the
+    centre-to-centre longitudinal distance x_lead - x_ego (model §4.2; straight road)."""
+    dx = trace.other[:, 0] - trace.ego[:, 0]
+    closing = trace.ego[:, 4] - trace.other[:, 4]
+    return width * closing / (dx**2 + width**2 / 4)
+
+
+def detection_prediction(
+    trace: Trace, threshold: float = LOOMING_THRESHOLD, width: float = VEHICLE_WIDTH
+) -> float | None:
+    """Time from the lead onset to the first step k >= onset at which the true closing speed
+    v_ego - v_lead exceeds phi0 (dx^2 + d^2 / 4) / d, i.e. the true looming rate exceeds the
+    detection threshold phi0 (0.00215 rad/s) [s]. What the threshold mechanism predicts for
+    ``perception_delay``."""
+    return _after_onset(trace, lead_onset_step(trace), looming_rate(trace, width) > threshold)
+
+
+def outcome(trace: Trace, steer_lateral: float = STEER_LATERAL, lane_line_y: float = LANE_LINE_Y) -> str:
+    """Outcome class of the run (§6.1 e), one of ``OUTCOMES``, decided in this order:
+
+    1. leave_road (the ego body crossed a road edge: ``departed``, i.e. y < -0.965 m or
+       y > 4.615 m on the centre) or collision (``collided``), whichever happens first; a
+       tie (both first at the same step) counts as collision;
+    2. braking_pre: an executed a_long <= -1 m/s^2 before the lead onset;
+    3. lane_change: the ego centre crossed the lane line (y > ``lane_line_y``) at or after
+       the onset;
+    4. brake_steer: braked (``brake_onset`` exists) and max |y_ego| at or after the onset
+       >= ``steer_lateral``;
+    5. brake_only: braked;
+    6. none.
+    """
+    k_dep, k_col = _first(trace.departed), _first(trace.collided)
+    if k_col is not None and (k_dep is None or k_col <= k_dep):
+        return "collision"
+    if k_dep is not None:
+        return "leave_road"
+    onset = lead_onset_step(trace)
+    stop = len(trace.t) if onset is None else onset
+    if np.any(trace.action[:stop, 0] <= BRAKE_ACCEL):
+        return "braking_pre"
+    if onset is None:
+        return "none"
+    y = trace.ego[onset:, 1]
+    if np.any(y > lane_line_y):
+        return "lane_change"
+    if brake_onset(trace) is None:
+        return "none"
+    return "brake_steer" if np.max(np.abs(y)) >= steer_lateral else "brake_only"
+
+
+def summary(trace: Trace) -> dict[str, Any]:
+    """Every measurement above, JSON-ready (floats, lists, str, bool or None); times after
+    onset in seconds."""
+    return {
+        "lead_onset_time": lead_onset_time(trace),
+        "perception_delay": perception_delay(trace),
+        "detection_prediction": detection_prediction(trace),
+        "replan_times": replan_times(trace),
+        "first_replan_after_onset": first_replan_after_onset(trace),
+        "brake_onset": brake_onset(trace),
+        "min_acceleration": min_acceleration_after_onset(trace),
+        "outcome": outcome(trace),
+        "collided": bool(np.any(trace.collided)),
+        "departed": bool(np.any(trace.departed)),
+        "max_abs_lateral": float(np.max(np.abs(trace.ego[:, 1]))),
+        "min_speed": float(np.min(trace.ego[:, 4])),
+    }
+
+
+def step_timing(trace: Trace) -> dict[str, Any]:
+    """Driver wall time per step [s], extension and re-plan steps separately: count, median,
+    mean, max, the first call, and the median of the later calls (None where there are no
+    such steps). In a fresh process the first call of each kind includes JIT compilation, so
+    ``median_after_first_s`` is the steady-state cost; ``aidm bench`` measures it properly."""
+    out: dict[str, Any] = {}
+    for kind in ("extend", "replan"):
+        xs = np.asarray(trace.timing.get(kind, []), dtype=float)
+        out[kind] = {
+            "count": int(xs.size),
+            "median_s": float(np.median(xs)) if xs.size else None,
+            "mean_s": float(np.mean(xs)) if xs.size else None,
+            "max_s": float(np.max(xs)) if xs.size else None,
+            "first_s": float(xs[0]) if xs.size else None,
+            "median_after_first_s": float(np.median(xs[1:])) if xs.size > 1 else None,
+        }
+    return out

@@ -1,0 +1,571 @@
+"""The ``aidm`` command line: a thin typed layer over the Python API.
+
+Commands:
+  aidm simulate front-to-rear   one run: summary table, trace (Parquet), figure (PNG), record (JSON)
+  aidm bench                    compile time and wall time per driver step (JSON)
+  aidm config show              the resolved configuration, as a file ``--config`` accepts
+
+Configuration files (TOML; ``.json`` with the same structure also works, and so does the JSON
+record a run writes)::
+
+    preset = "published"          # optional; --preset wins
+    variant = "full"              # optional; --variant wins
+    [driver.belief]               # overrides of any parameter section of DriverParams
+    n_particles = 8
+    [variants.fast.planner]       # user-defined variants: named overrides, like the built-ins
+    n_policies = 10
+
+Every input is validated before anything runs; bad input prints one line
+``error: <field>: <problem>`` on stderr and exits with code 2, writing nothing. Outputs are
+written only at the end, each atomically.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+import os
+import platform
+import re
+import shutil
+import sys
+import tempfile
+import time
+import tomllib
+import uuid
+from datetime import datetime, timezone
+from pathlib import Path
+from typing import Any, Mapping, Optional
+
+import numpy as np
+import typer
+from rich.console import Console
+from rich.table import Table
+from typer.core import TyperGroup
+from typer.exceptions import TyperException
+
+import aidm
+from aidm.agent.params import DriverParams
+from aidm.agent.presets import VARIANTS, ConfigError, resolve
+from aidm.seeding import run_seed
+from aidm.world.scenario import Scenario, front_to_rear
+
+CONFIG_KEYS = ("preset", "variant", "driver", "variants")
+DEFAULT_PRESET = "published"
+DEFAULT_VARIANT = "full"
+SCENARIOS = ("front-to-rear", "none")
+EXIT_BAD_INPUT = 2
+_BARE_KEY = re.compile(r"^[A-Za-z0-9_-]+$")  # TOML bare keys; also the allowed variant names
+
+
+class InputError(Exception):
+    """Bad user input: ``field`` names what is wrong, ``problem`` says why."""
+
+    def __init__(self, field: str, problem: str):
+        super().__init__(f"{field}: {problem}")
+        self.field, self.problem = field, problem
+
+
+class _OneLineErrors(TyperGroup):
+    """Top-level group that reports command-line parse errors (wrong option types, unknown
+    options) as one ``error: <field>: <problem>`` line with exit code 2 instead of a usage
+    panel; help and the no-argument help page are shown as usual."""
+
+    def main(self, args=None, prog_name=None, complete_var=None, standalone_mode=True, **extra):
+        if not standalone_mode:
+            return super().main(args, prog_name, complete_var, standalone_mode=False, **extra)
+        try:
+            rv = super().main(args, prog_name, complete_var, standalone_mode=False, **extra)
+        except typer.Abort:
+            typer.echo("Aborted!", err=True)
+            sys.exit(1)
+        except TyperException as e:
+            if type(e).__name__ == "NoArgsIsHelpError":
+                e.show()
+                sys.exit(getattr(e, "exit_code", EXIT_BAD_INPUT))
+            param = getattr(e, "param", None)
+            field = getattr(param, "name", None) or getattr(e, "option_name", None) or "usage"
+            _print_error(str(field), getattr(e, "message", str(e)))
+            sys.exit(getattr(e, "exit_code", EXIT_BAD_INPUT))
+        sys.exit(rv if isinstance(rv, int) else 0)
+
+
+app = typer.Typer(
+    cls=_OneLineErrors,
+    help="Active-inference driver model (Schumann et al., Nat. Commun. 2026): simulate, benchmark, configure.",
+    no_args_is_help=True,
+    add_completion=False,
+    pretty_exceptions_enable=False,
+)
+simulate_app = typer.Typer(help="Simulate one run of a scenario.", no_args_is_help=True)
+config_app = typer.Typer(help="Inspect configurations.", no_args_is_help=True)
+app.add_typer(simulate_app, name="simulate")
+app.add_typer(config_app, name="config")
+
+
+# ----------------------------------------------------------------------------- helpers
+
+
+def _print_error(field: str, problem: str) -> None:
+    line = f"error: {field}: {problem}" if field else f"error: {problem}"
+    typer.echo(" ".join(line.split()), err=True)
+
+
+def _fail(err: Exception) -> typer.Exit:
+    if isinstance(err, InputError):
+        _print_error(err.field, err.problem)
+    else:  # ConfigError messages already read "field: problem"
+        _print_error("", str(err))
+    return typer.Exit(EXIT_BAD_INPUT)
+
+
+def load_config(path: Path | None) -> dict[str, Any]:
+    """Read and check the structure of a configuration file (values are checked by
+    ``resolve``). Returns ``{"preset", "variant", "driver", "variants"}`` (missing -> None/{})."""
+    cfg: dict[str, Any] = {"preset": None, "variant": None, "driver": {}, "variants": {}}
+    if path is None:
+        return cfg
+    path = Path(path)
+    if not path.is_file():
+        raise InputError("config", f"{path}: no such file")
+    try:
+        if path.suffix.lower() == ".json":
+            data = json.loads(path.read_text())
+            if isinstance(data, dict) and "config" in data and "summary" in data:
+                data = data["config"]  # the record of a previous run
+        else:
+            data = tomllib.loads(path.read_text())
+    except tomllib.TOMLDecodeError as e:
+        raise InputError("config", f"{path}: malformed TOML: {e}") from None
+    except json.JSONDecodeError as e:
+        raise InputError("config", f"{path}: malformed JSON: {e}") from None
+    except (OSError, UnicodeDecodeError) as e:
+        raise InputError("config", f"{path}: cannot read: {e}") from None
+    if not isinstance(data, dict):
+        raise InputError("config", f"{path}: top level must be a table")
+    for key, value in data.items():
+        if key not in CONFIG_KEYS:
+            raise InputError(f"config.{key}", f"unknown key; allowed: {', '.join(CONFIG_KEYS)}")
+        if key in ("preset", "variant"):
+            if not isinstance(value, str):
+                raise InputError(key, f"must be a string, got {value!r}")
+        elif not isinstance(value, dict):
+            raise InputError(key, f"must be a table, got {value!r}")
+        cfg[key] = value
+    for name, body in cfg["variants"].items():
+        if not _BARE_KEY.match(name):
+            raise InputError(f"variants.{name}", "a variant name may use only letters, digits, '-' and '_'")
+        if name in VARIANTS:
+            raise InputError(f"variants.{name}", "is a built-in variant; choose another name")
+        if not isinstance(body, dict):
+            raise InputError(f"variants.{name}", f"must be a table of parameter sections, got {body!r}")
+    return cfg
+
+
+def resolve_config(
+    preset: str | None, variant: str | None, cfg: Mapping[str, Any], scenario: Scenario | None
+) -> tuple[str, str, DriverParams]:
+    """(preset, variant, validated params): options win over the file, the file over defaults.
+    Every user-defined variant is validated, not only the selected one."""
+    preset = preset or cfg.get("preset") or DEFAULT_PRESET
+    variant = variant or cfg.get("variant") or DEFAULT_VARIANT
+    scenario_overrides = scenario.driver_overrides if scenario is not None else None
+    custom = cfg.get("variants") or {}
+    for name in custom:
+        try:
+            resolve(preset, name, None, scenario_overrides, custom)
+        except ConfigError as e:
+            if str(e).startswith("preset:"):
+                raise
+            raise ConfigError(f"variants.{name}.{e}") from None
+    params = resolve(preset, variant, cfg.get("driver") or {}, scenario_overrides, custom)
+    return preset, variant, params
+
+
+def _scenario(name: str, speed: float, gap: float, steps: int) -> Scenario | None:
+    if name == "none":
+        return None
+    if name != "front-to-rear":
+        raise InputError("scenario", f"unknown scenario {name!r}; choose one of {', '.join(SCENARIOS)}")
+    for field, value, unit in (("speed", speed, "m/s"), ("gap", gap, "s")):
+        if not (math.isfinite(value) and value > 0):
+            raise InputError(field, f"must be a finite number > 0 {unit}, got {value}")
+    try:
+        return front_to_rear(speed, gap, n_steps=steps)
+    except ValueError as e:
+        raise InputError("scenario", str(e)) from None
+
+
+def setup_front_to_rear(
+    speed: float, gap: float, steps: int, preset: str | None, variant: str | None, config: Path | None
+) -> tuple[Scenario, str, str, DriverParams, dict[str, Any]]:
+    """Validate every input of a front-to-rear run before anything runs.
+
+    Returns (scenario, preset, variant, params, config file contents); raises ``InputError``
+    or ``ConfigError`` (one line naming the field)."""
+    cfg = load_config(config)
+    if isinstance(steps, bool) or int(steps) != steps or steps < 1:
+        raise InputError("steps", f"must be an integer >= 1, got {steps}")
+    scenario = _scenario("front-to-rear", speed, gap, int(steps))
+    preset, variant, params = resolve_config(preset, variant, cfg, scenario)
+    if speed > params.vehicle.v_max:
+        raise InputError("speed", f"must be <= vehicle.v_max = {params.vehicle.v_max:g} m/s, got {speed}")
+    return scenario, preset, variant, params, cfg
+
+
+def json_safe(value: Any) -> Any:
+    """JSON-ready copy: non-finite floats as the strings "inf", "-inf", "nan" (which the
+    parameter models read back), NumPy scalars as Python numbers, tuples as lists."""
+    if isinstance(value, Mapping):
+        return {str(k): json_safe(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [json_safe(v) for v in value]
+    if isinstance(value, np.generic):
+        value = value.item()
+    if isinstance(value, float) and not math.isfinite(value):
+        return "nan" if math.isnan(value) else ("inf" if value > 0 else "-inf")
+    return value
+
+
+def config_record(preset: str, variant: str, params: DriverParams, custom_variants: Mapping[str, Any]) -> dict[str, Any]:
+    """The configuration in the structure ``--config`` reads (``driver`` = every parameter)."""
+    rec: dict[str, Any] = {"preset": preset, "variant": variant, "driver": params.model_dump()}
+    if custom_variants:
+        rec["variants"] = dict(custom_variants)
+    return rec
+
+
+def _toml_key(key: str) -> str:
+    return key if _BARE_KEY.match(key) else json.dumps(key)
+
+
+def _toml_value(value: Any) -> str:
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, int):
+        return str(value)
+    if isinstance(value, float):
+        if math.isnan(value):
+            return "nan"
+        if math.isinf(value):
+            return "inf" if value > 0 else "-inf"
+        return repr(value)
+    if isinstance(value, str):
+        return json.dumps(value)
+    if isinstance(value, (list, tuple)):
+        return "[" + ", ".join(_toml_value(v) for v in value) + "]"
+    raise TypeError(f"cannot write {type(value).__name__} to TOML")
+
+
+def to_toml(data: Mapping[str, Any]) -> str:
+    """TOML text of nested dicts of scalars (scalars first, then one table per sub-dict)."""
+    lines: list[str] = []
+
+    def emit(table: Mapping[str, Any], prefix: tuple[str, ...]) -> None:
+        scalars = {k: v for k, v in table.items() if not isinstance(v, Mapping)}
+        subtables = {k: v for k, v in table.items() if isinstance(v, Mapping)}
+        if prefix and (scalars or not subtables):
+            lines.append("")
+            lines.append("[" + ".".join(_toml_key(p) for p in prefix) + "]")
+        lines.extend(f"{_toml_key(k)} = {_toml_value(v)}" for k, v in scalars.items())
+        for k, v in subtables.items():
+            emit(v, prefix + (k,))
+
+    emit(data, ())
+    return "\n".join(lines).lstrip("\n") + "\n"
+
+
+def _default_file_mode() -> int:
+    """rw for whoever the umask allows (what ``open`` would give a new file)."""
+    mask = os.umask(0)
+    os.umask(mask)
+    return 0o666 & ~mask
+
+
+def write_text_atomic(path: Path, text: str) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.parent / f".tmp-{uuid.uuid4().hex}{path.suffix}"
+    try:
+        tmp.write_text(text)
+        os.replace(tmp, path)
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
+
+
+def run_key(record: Mapping[str, Any]) -> str:
+    """SHA-256 (hex) of the canonical JSON of the resolved configuration, scenario, seed and
+    package version."""
+    return hashlib.sha256(json.dumps(json_safe(record), sort_keys=True, separators=(",", ":")).encode()).hexdigest()
+
+
+def _fmt(value: Any, unit: str = "", digits: int = 2) -> str:
+    if value is None:
+        return "—"
+    if isinstance(value, float):
+        return f"{value:.{digits}f}{(' ' + unit) if unit else ''}"
+    if isinstance(value, list):
+        return ", ".join(f"{v:.1f}" for v in value) + f" {unit}" if value else "none"
+    return str(value)
+
+
+def _ms(stats: Mapping[str, Any], warm: bool = False) -> str:
+    """Steady-state median: of every call after a warm-up run (``warm``), else of the calls
+    after the first, which may include compiling."""
+    if not stats["count"]:
+        return "— (no such steps)"
+    if warm:
+        return f"{1e3 * stats['median_s']:.1f} ms median, {stats['count']} steps"
+    first = f"first {stats['first_s']:.2f} s"
+    if stats.get("median_after_first_s") is None:
+        return f"{stats['count']} step: {first} (may include compiling)"
+    return f"{1e3 * stats['median_after_first_s']:.1f} ms median of later steps; {stats['count']} steps, {first}"
+
+
+# ----------------------------------------------------------------------------- simulate
+
+
+@simulate_app.command("front-to-rear")
+def simulate_front_to_rear(
+    speed: float = typer.Option(15.0, help="initial speed v0 of both vehicles, m/s (> 0)"),
+    gap: float = typer.Option(1.5, help="bumper-to-bumper time gap, s (> 0)"),
+    seed: int = typer.Option(0, min=0, help="repetition number; the run's seed is derived from (scenario, condition, variant, repetition)"),
+    variant: Optional[str] = typer.Option(None, help=f"ablation variant: {', '.join(VARIANTS)} or one defined in --config (default: full)"),
+    preset: Optional[str] = typer.Option(None, help="parameter preset: published or documented (default: published)"),
+    config: Optional[Path] = typer.Option(None, help="TOML file with driver.<section> overrides and variants.<name> tables (see aidm config show)"),
+    out: Path = typer.Option(Path("results/simulate"), help="output folder"),
+    steps: int = typer.Option(60, min=1, help="number of 0.2 s steps to simulate (60 = the paper's 12 s)"),
+    particles: bool = typer.Option(False, "--particles", help="also store the predicted OV particles and planned ego trajectory per step in the Parquet file"),
+) -> None:
+    """Lead vehicle braking at -6 m/s² (spec/experiments.md §2); writes <out>/<name>.parquet, .png, .json."""
+    from aidm.analysis.front_to_rear import step_timing, summary
+    from aidm.sim import run
+    from aidm.viz.figures import plot_run
+
+    try:
+        scenario, preset, variant, params, cfg = setup_front_to_rear(speed, gap, steps, preset, variant, config)
+        if out.exists() and not out.is_dir():
+            raise InputError("out", f"{out} exists and is not a folder")
+    except (InputError, ConfigError) as e:
+        raise _fail(e)
+
+    run_seed_value = run_seed(scenario.name, scenario.condition, variant, seed)
+    console = Console()
+    t0 = time.perf_counter()
+    with Console(stderr=True).status(f"simulating {scenario.name} v0={speed:g} m/s gap={gap:g} s ({steps} steps; the first run compiles)"):
+        trace = run(scenario, params, run_seed_value)
+    wall = time.perf_counter() - t0
+
+    config_rec = config_record(preset, variant, params, cfg["variants"])
+    scenario_rec = {"name": scenario.name, "condition": dict(scenario.condition), "n_steps": scenario.n_steps, "dt": scenario.dt, "onset_time": scenario.onset_time}
+    key = run_key({"config": config_rec, "scenario": scenario_rec, "seed": run_seed_value, "aidm_version": aidm.__version__})
+    name = f"{scenario.name}_v{speed:g}_g{gap:g}_{variant}_r{seed}_{key[:10]}"
+    measures = summary(trace)
+    timing = step_timing(trace)
+    record = {
+        "aidm_version": aidm.__version__,
+        "run_key": key,
+        "scenario": scenario_rec,
+        "repetition": seed,
+        "seed": run_seed_value,
+        "config": config_rec,
+        "summary": measures,
+        "timing": timing,
+        "wall_time_s": wall,
+        "files": {"trace": f"{name}.parquet", "figure": f"{name}.png"},
+    }
+
+    out.mkdir(parents=True, exist_ok=True)
+    staging = Path(tempfile.mkdtemp(dir=out, prefix=".tmp-"))
+    try:
+        trace.to_parquet(staging / f"{name}.parquet", particles=particles)
+        title = f"{scenario.name} · v0 {speed:g} m/s, gap {gap:g} s · {preset}/{variant} · repetition {seed} (seed {run_seed_value})"
+        plot_run(trace, staging / f"{name}.png", road=scenario.road, log10_rate=params.accumulator.log10_rate, title=title)
+        (staging / f"{name}.json").write_text(json.dumps(json_safe(record), indent=2))
+        mode = _default_file_mode()  # Trace.to_parquet's temporary file is created 0600
+        for suffix in (".parquet", ".png", ".json"):
+            os.chmod(staging / f"{name}{suffix}", mode)
+            os.replace(staging / f"{name}{suffix}", out / f"{name}{suffix}")
+    finally:
+        shutil.rmtree(staging, ignore_errors=True)
+
+    table = Table(title=f"{scenario.name}  v0 = {speed:g} m/s, gap = {gap:g} s, {preset}/{variant}, repetition {seed}")
+    table.add_column("measure")
+    table.add_column("value")
+    rows = [
+        ("outcome", _fmt(measures["outcome"])),
+        ("lead onset", _fmt(measures["lead_onset_time"], "s", 1)),
+        ("perception delay (belief a_OV < -0.5)", _fmt(measures["perception_delay"], "s", 1)),
+        ("looming-threshold prediction of it", _fmt(measures["detection_prediction"], "s", 1)),
+        ("re-plan times", _fmt(measures["replan_times"], "s")),
+        ("first re-plan after onset", _fmt(measures["first_replan_after_onset"], "s", 1)),
+        ("brake onset after lead onset (a <= -1)", _fmt(measures["brake_onset"], "s", 1)),
+        ("min acceleration after onset", _fmt(measures["min_acceleration"], "m/s²")),
+        ("wall time / step, extension", _ms(timing["extend"])),
+        ("wall time / step, re-plan", _ms(timing["replan"])),
+        ("total wall time (incl. compile)", _fmt(wall, "s", 1)),
+        ("seed", f"{run_seed_value} (repetition {seed})"),
+    ]
+    for row in rows:
+        table.add_row(*row)
+    console.print(table)
+    for suffix in (".parquet", ".png", ".json"):
+        console.print(f"wrote {out / (name + suffix)}")
+
+
+# ----------------------------------------------------------------------------- bench
+
+
+def run_benchmark(
+    speed: float = 15.0,
+    gap: float = 1.5,
+    steps: int = 30,
+    seed: int = 0,
+    preset: str = DEFAULT_PRESET,
+    variant: str = DEFAULT_VARIANT,
+    params: DriverParams | None = None,
+) -> dict[str, Any]:
+    """Wall time of the driver step: a warm-up run (compiles), then the same run measured.
+
+    ``compile_s`` is the warm-up's extra wall time over the measured run (JIT compilation and
+    first-call overhead; a load from disk where the persistent compilation cache is on, see
+    ``disable_persistent_cache``). Extension and re-plan steps are reported separately
+    (median, mean, min, max [s] of the driver's ``step`` call, from ``Trace.timing``).
+    """
+    import jax
+
+    from aidm.analysis.front_to_rear import step_timing
+    from aidm.sim import run
+
+    scenario = front_to_rear(speed, gap, n_steps=steps)
+    if params is None:
+        params = resolve(preset, variant, None, scenario.driver_overrides)
+    seed_value = run_seed(scenario.name, scenario.condition, variant, seed)
+    load_before = _load_average()
+    t0 = time.perf_counter()
+    warm = run(scenario, params, seed_value)
+    warm_wall = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    trace = run(scenario, params, seed_value)
+    wall = time.perf_counter() - t0
+    timing = step_timing(trace)
+    for kind in ("extend", "replan"):
+        xs = trace.timing.get(kind, [])
+        timing[kind]["min_s"] = float(min(xs)) if xs else None
+    pl, pred = params.planner, params.prediction
+    cache_dir = jax.config.jax_compilation_cache_dir
+    return {
+        "aidm_version": aidm.__version__,
+        "timestamp": datetime.now(timezone.utc).isoformat(timespec="seconds"),
+        "machine": {
+            "platform": platform.platform(),
+            "python": platform.python_version(),
+            "cpu_count": os.cpu_count(),
+            "jax": jax.__version__,
+            "backend": jax.default_backend(),
+            "devices": [str(d) for d in jax.devices()],
+            # 1-minute load average before and after: other work on the machine inflates times
+            "load_average_1min": [load_before, _load_average()],
+        },
+        # With the persistent cache on, compile_s measures loading compiled code from disk.
+        "persistent_compile_cache": bool(cache_dir) and bool(jax.config.jax_enable_compilation_cache),
+        "scenario": {"name": scenario.name, "condition": dict(scenario.condition), "n_steps": steps},
+        "preset": preset,
+        "variant": variant,
+        "seed": seed_value,
+        "sizes": {
+            "n_policies": pl.n_policies, "n_particles": params.belief.n_particles, "horizon": pred.horizon,
+            "n_norm": pred.n_norm, "norm_horizon": pred.norm_horizon,
+            "iterations_extend": pl.iterations_extend, "iterations_replan": pl.iterations_replan,
+        },
+        "compile_s": warm_wall - wall,
+        "warmup_wall_s": warm_wall,
+        "run_wall_s": wall,
+        "wall_per_step_s": wall / steps,
+        "replan_compiled_in_warmup": bool(np.any(warm.replanned)),
+        "extend": timing["extend"],
+        "replan": timing["replan"],
+    }
+
+
+def _load_average() -> float | None:
+    try:
+        return os.getloadavg()[0]
+    except (AttributeError, OSError):  # not on every platform
+        return None
+
+
+def disable_persistent_cache() -> None:
+    """Switch JAX's persistent compilation cache off for this process, so that a benchmark
+    measures compilation; effective only before the process compiles anything."""
+    import jax
+
+    jax.config.update("jax_enable_compilation_cache", False)
+
+
+@app.command()
+def bench(
+    speed: float = typer.Option(15.0, help="initial speed, m/s"),
+    gap: float = typer.Option(1.5, help="bumper-to-bumper time gap, s"),
+    steps: int = typer.Option(30, min=1, help="steps per run"),
+    seed: int = typer.Option(0, min=0, help="repetition number"),
+    variant: Optional[str] = typer.Option(None, help="ablation variant (default: full)"),
+    preset: Optional[str] = typer.Option(None, help="parameter preset (default: published)"),
+    config: Optional[Path] = typer.Option(None, help="TOML configuration file (as for simulate)"),
+    out: Path = typer.Option(Path("benchmarks/results.json"), help="JSON file to write"),
+    compile_cache: bool = typer.Option(False, help="use the persistent compilation cache (compile_s then measures a load from disk)"),
+) -> None:
+    """Compile time and median wall time per driver step (extension and re-plan separately)."""
+    if not compile_cache:
+        disable_persistent_cache()
+    try:
+        _, preset, variant, params, _ = setup_front_to_rear(speed, gap, steps, preset, variant, config)
+        if out.is_dir():
+            raise InputError("out", f"{out} is a folder; give a file name")
+    except (InputError, ConfigError) as e:
+        raise _fail(e)
+    with Console(stderr=True).status(f"benchmark: warm-up run and measured run, {steps} steps each"):
+        result = run_benchmark(speed, gap, steps, seed, preset, variant, params)
+    write_text_atomic(out, json.dumps(json_safe(result), indent=2) + "\n")
+    table = Table(title=f"aidm bench ({result['machine']['backend']}, {result['machine']['cpu_count']} CPUs)")
+    table.add_column("measure")
+    table.add_column("value")
+    table.add_row("compile (warm-up minus measured run)", _fmt(result["compile_s"], "s", 1))
+    table.add_row("extension step", _ms(result["extend"], warm=True))
+    table.add_row("re-plan step", _ms(result["replan"], warm=True))
+    table.add_row("measured run", f"{result['run_wall_s']:.1f} s for {steps} steps")
+    Console().print(table)
+    Console().print(f"wrote {out}")
+
+
+# ----------------------------------------------------------------------------- config
+
+
+@config_app.command("show")
+def config_show(
+    preset: Optional[str] = typer.Option(None, help="parameter preset (default: published)"),
+    variant: Optional[str] = typer.Option(None, help="variant (default: full)"),
+    config: Optional[Path] = typer.Option(None, help="configuration file to resolve"),
+    scenario: str = typer.Option("front-to-rear", help="apply this scenario's driver overrides (published preset only): front-to-rear or none"),
+    format: str = typer.Option("toml", "--format", help="toml or json"),
+) -> None:
+    """Print the resolved configuration in the structure --config reads (every parameter)."""
+    try:
+        if format not in ("toml", "json"):
+            raise InputError("format", f"unknown format {format!r}; choose toml or json")
+        cfg = load_config(config)
+        sc = _scenario(scenario, 15.0, 1.5, 1)
+        preset, variant, params = resolve_config(preset, variant, cfg, sc)
+    except (InputError, ConfigError) as e:
+        raise _fail(e)
+    rec = config_record(preset, variant, params, cfg["variants"])
+    if format == "json":
+        typer.echo(json.dumps(json_safe(rec), indent=2))
+    else:
+        header = f"# aidm {aidm.__version__}: resolved configuration (scenario overrides: {scenario})\n"
+        typer.echo(header + to_toml(rec), nl=False)
+
+
+if __name__ == "__main__":  # pragma: no cover
+    app()
