@@ -2,17 +2,38 @@
 
 A norm maps an OV state to a normative probability with three levels: 1 in the normal region,
 ``marginal_level`` in a marginal band, ``marginal_level * violation_factor`` beyond (the levels
-belong to the driver's prediction parameters). Several norms multiply. The scenario lists its
-norms; the driver compiles them into a pure function (``aidm.agent.norms``).
+belong to the driver's prediction parameters, ``prediction.marginal_level`` and
+``prediction.violation_factor``). Several norms multiply. The scenario lists its norms; the
+driver compiles them into a pure function (``aidm.agent.norms``).
+
+Library:
+
+- ``lane``: stay in a straight lane (normal: |y - centre| < normal_half_width; marginal band
+  beyond; violation further out);
+- ``speed``: keep the reference speed (a continuous compliance factor, not three levels);
+- ``paved``: stay on the paved area (normal: all four body corners on it; marginal: the centre
+  on it but a corner off; violation: the centre off);
+- ``stop_line``: yield at a stop line (normal: front bumper not past the line; marginal: past
+  the line but the front bumper not yet in the protected area, e.g. the ego's carriageway;
+  violation: front bumper in the protected area);
+- ``regions``: stay within regions of the junction plan, e.g. turning within the turning
+  corridor (normal: centre in a ``normal`` region; marginal: in a ``marginal`` region;
+  violation: elsewhere).
+
+Inside a ``Scenario`` the geometry may be given by name: a region name (a string) refers to
+``road.regions`` (``"carriageway"`` is the road strip between the edges), a stop line name to
+``road.stop_lines``, and a ``paved`` norm without regions takes the road's paved area. The
+scenario resolves the names when it is validated, so the compiled norms are self-contained.
 """
 
 from __future__ import annotations
 
 from typing import Annotated, Literal, Union
 
-from pydantic import Field
+from pydantic import Field, model_validator
 
 from aidm._model import StrictModel, param
+from aidm.world.road import Region, StopLine
 
 
 class LaneNorm(StrictModel):
@@ -33,4 +54,42 @@ class SpeedNorm(StrictModel):
     floor: float = param(0.0316227766, "-", "Code via Review (sqrt(1e-3))", "lowest compliance factor", gt=0, le=1)
 
 
-Norm = Annotated[Union[LaneNorm, SpeedNorm], Field(discriminator="kind")]
+class PavedNorm(StrictModel):
+    """Stay on the paved area (the union of ``regions``)."""
+
+    kind: Literal["paved"] = "paved"
+    regions: tuple[Region, ...] = param((), "-", "scenario (default: the road's paved area)", "regions whose union is the paved area")
+    length: float = param(4.2, "m", "Paper Table 1", "OV body length (for its corners)", gt=0)
+    width: float = param(1.72, "m", "Paper Table 1", "OV body width (for its corners)", gt=0)
+
+    @model_validator(mode="after")
+    def _check(self) -> "PavedNorm":
+        if not self.regions:
+            raise ValueError("paved norm needs regions (inside a scenario they default to the road's paved area)")
+        return self
+
+
+class StopLineNorm(StrictModel):
+    """Yield at a stop line: do not enter the protected area past the line."""
+
+    kind: Literal["stop_line"] = "stop_line"
+    line: StopLine = param(..., "-", "scenario", "the stop line (inside a scenario: its name on the road)")
+    protected: tuple[Region, ...] = param((), "-", "scenario (default: the road strip)", "area the yielding vehicle must not enter")
+    length: float = param(4.2, "m", "Paper Table 1", "OV body length (front bumper = centre + length/2 along the heading)", gt=0)
+
+    @model_validator(mode="after")
+    def _check(self) -> "StopLineNorm":
+        if not self.protected:
+            raise ValueError("stop_line norm needs protected regions (inside a scenario they default to the road strip)")
+        return self
+
+
+class RegionNorm(StrictModel):
+    """Stay within regions of the plan (e.g. the turning corridor of a junction)."""
+
+    kind: Literal["regions"] = "regions"
+    normal: tuple[Region, ...] = param(..., "-", "scenario", "the OV centre in any of these: normal", min_length=1)
+    marginal: tuple[Region, ...] = param((), "-", "scenario", "else in any of these: marginal; elsewhere: violation")
+
+
+Norm = Annotated[Union[LaneNorm, SpeedNorm, PavedNorm, StopLineNorm, RegionNorm], Field(discriminator="kind")]

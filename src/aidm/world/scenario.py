@@ -5,13 +5,19 @@ other vehicle's norms (for its predictions); never the script or the true state.
 ``driver_overrides`` holds parameter overrides that the released code applies in this
 scenario only (e.g. the front-to-rear OV steering noise 0.0045 rad/s, spec/model.md §5.4); the
 ``published`` preset applies them, the ``documented`` preset does not.
+
+Norm geometry may be written by name (a string naming one of ``road.regions`` or
+``road.stop_lines``; ``"carriageway"`` is the road strip): the scenario resolves the names
+when it is validated (see ``aidm.world.norms``), so ``other_norms`` always holds
+self-contained norms. The paper's scenarios are built in ``aidm.world.scenarios_lib`` and
+shipped as TOML files (``aidm.world.loader``); docs/scenarios.md describes all of it.
 """
 
 from __future__ import annotations
 
 from typing import Any
 
-from pydantic import Field
+from pydantic import Field, model_validator
 
 from aidm._model import StrictModel, param
 from aidm.world.norms import LaneNorm, Norm
@@ -33,6 +39,7 @@ class Scenario(StrictModel):
     """A complete conflict: everything the world needs and what the driver may know."""
 
     name: str = param("scenario", "-", "scenario", "identifier used in run keys and file names")
+    description: str = param("", "-", "scenario", "one-paragraph description (free text)")
     dt: float = param(0.2, "s", "Paper Table 1", "time step", gt=0)
     n_steps: int = param(60, "-", "OSF deposit (60 steps = 12 s)", "number of simulated steps", ge=1)
     road: StraightRoad = Field(default_factory=StraightRoad)
@@ -43,6 +50,52 @@ class Scenario(StrictModel):
     onset_time: float = param(0.8, "s", "OSF analysis (first a_OV < -0.1)", "conflict onset used by the measurements", ge=0)
     driver_overrides: dict[str, Any] = Field(default_factory=dict)
     condition: dict[str, float] = Field(default_factory=dict)
+
+    @model_validator(mode="before")
+    @classmethod
+    def _resolve_norm_names(cls, data: Any) -> Any:
+        """Replace names in the norms by the road's regions / stop lines (see module doc)."""
+        if not isinstance(data, dict) or not data.get("other_norms"):
+            return data
+        road = data.get("road", None)
+        try:
+            road = road if isinstance(road, StraightRoad) else StraightRoad.model_validate(road if road is not None else {})
+        except Exception:
+            return data  # the road's own errors are reported by the field validation
+        norms = list(data["other_norms"])
+        for i, norm in enumerate(norms):
+            if not isinstance(norm, dict):
+                continue
+            norm = dict(norm)
+            kind = norm.get("kind")
+            where = f"other_norms[{i}]"
+            for key in ("normal", "marginal", "protected", "regions"):
+                if key in norm and isinstance(norm[key], (list, tuple)):
+                    norm[key] = tuple(_region(road, r, f"{where}.{key}[{j}]") for j, r in enumerate(norm[key]))
+            if kind == "stop_line":
+                if isinstance(norm.get("line"), str):
+                    name = norm["line"]
+                    try:
+                        norm["line"] = road.stop_line(name)
+                    except KeyError:
+                        have = ", ".join(repr(s.name) for s in road.stop_lines) or "none"
+                        raise ValueError(f"{where}.line: no stop line named {name!r} on the road (stop lines: {have})") from None
+                if not norm.get("protected"):
+                    norm["protected"] = (road.strip(),)
+            if kind == "paved" and not norm.get("regions"):
+                norm["regions"] = road.paved_area()
+            norms[i] = norm
+        return {**data, "other_norms": tuple(norms)}
+
+
+def _region(road: StraightRoad, ref: Any, where: str) -> Any:
+    if not isinstance(ref, str):
+        return ref
+    try:
+        return road.region(ref)
+    except KeyError:
+        have = ", ".join(repr(r.name) for r in road.regions) or "none"
+        raise ValueError(f"{where}: no region named {ref!r} on the road (regions: {have}, and 'carriageway')") from None
 
 
 def front_to_rear(speed: float, gap: float, *, n_steps: int = 60, dt: float = 0.2) -> Scenario:

@@ -11,6 +11,7 @@ assumed noise x 0.001, i.e. practically exact).
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import jax
 import numpy as np
@@ -28,7 +29,7 @@ class WorldState:
     t: float
     ego: np.ndarray  # (5,)
     other: np.ndarray  # (7,)
-    commanded: float
+    commanded: Any  # the OV script's memory (aidm.world.scripts.controls)
 
 
 class World:
@@ -56,7 +57,9 @@ class World:
         """Advance both vehicles by one step; ``ego_action`` (2,) = (a, omega)."""
         dt = self.scenario.dt
         ego, _ = self._advance(state.ego, np.asarray(ego_action, dtype=float))
-        a_cmd, w_cmd, memory = controls(self.scenario.other_script, state.t, dt, state.commanded)
+        a_cmd, w_cmd, memory = controls(
+            self.scenario.other_script, state.t, dt, state.commanded, other=state.other, ego=state.ego, vehicle=self.vehicle
+        )
         other5, a_eff = self._advance(state.other[:5], np.array([a_cmd, w_cmd]))
         w_eff = (other5[3] - state.other[3]) / dt
         other = np.concatenate([other5, [a_eff, w_eff]])
