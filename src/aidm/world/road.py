@@ -14,8 +14,8 @@ Junctions are described by optional extras on the same road:
 - ``regions``: named regions of the junction plan (the turning corridor, the ego's carriageway,
   ...), which norms refer to by name.
 
-Regions are rectangles, bands (infinite strips along x), polygons and annular sectors
-(``arc_band``). Every region answers ``contains(x, y, xp)`` with array operations of ``xp``
+Regions are rectangles, bands (infinite strips along x), polygons, annular sectors
+(``arc_band``) and corner fillets (``fillet``). Every region answers ``contains(x, y, xp)`` with array operations of ``xp``
 (NumPy by default; the driver passes ``jax.numpy`` when it compiles the norms), so one
 implementation serves the world, the norms and the figures. The driver's lateral preference
 uses only the lanes and the two edges.
@@ -171,7 +171,32 @@ class ArcBand(StrictModel):
         return np.concatenate([outer, inner])
 
 
-Region = Annotated[Union[Rect, Band, Polygon, ArcBand], Field(discriminator="kind")]
+class Fillet(StrictModel):
+    """Paved corner fillet (curb return) between two perpendicular roads: the part of the
+    square with corner ``corner`` and side ``radius``, extending in direction ``quadrant``
+    (sx, sy) from it, that lies outside the curb circle of that radius (centred at
+    corner + radius (sx, sy)). ``corner`` is where the two road edges would meet."""
+
+    kind: Literal["fillet"] = "fillet"
+    name: str = param("", "-", "scenario", "name other parts of the scenario refer to (optional)")
+    corner: Point = param(..., "m", "scenario", "meeting point (x, y) of the two road edges")
+    radius: float = param(..., "m", "scenario", "curb-return radius", gt=0)
+    quadrant: tuple[Literal[1, -1], Literal[1, -1]] = param(..., "-", "scenario", "direction (sx, sy) of the fillet from the corner")
+
+    def contains(self, x, y, xp=np):
+        (cx, cy), (sx, sy), r = self.corner, self.quadrant, self.radius
+        u, v = sx * (x - cx), sy * (y - cy)
+        return (u >= 0) & (u <= r) & (v >= 0) & (v <= r) & ((u - r) ** 2 + (v - r) ** 2 >= r * r)
+
+    def outline(self, n: int = 32, x_range: tuple[float, float] | None = None) -> np.ndarray:
+        (cx, cy), (sx, sy), r = self.corner, self.quadrant, self.radius
+        a = np.linspace(0.0, math.pi / 2, max(n, 2))
+        # curb arc from (cx, cy + sy r) to (cx + sx r, cy), around (cx + sx r, cy + sy r)
+        arc = np.stack([cx + sx * r * (1 - np.cos(a)), cy + sy * r * (1 - np.sin(a))], axis=1)[::-1]
+        return np.concatenate([[[cx, cy]], arc])
+
+
+Region = Annotated[Union[Rect, Band, Polygon, ArcBand, Fillet], Field(discriminator="kind")]
 
 
 def in_any(regions, x, y, xp=np):
@@ -182,25 +207,9 @@ def in_any(regions, x, y, xp=np):
     return out
 
 
-def fillet(corner: Point, radius: float, quadrant: tuple[int, int], name: str = "", n: int = 16) -> Polygon:
-    """Paved corner fillet (curb return) between two perpendicular roads, as a polygon.
-
-    ``corner`` is the point where the two road edges meet; ``quadrant`` = (sx, sy), each +1 or
-    -1, is the direction (from the corner) of the area between the two edges that is paved up
-    to the curb arc of ``radius``. The arc is approximated by ``n`` chords (sagitta
-    radius (1 - cos(pi / 4n)), 1.4 cm for radius 12 m and n = 16).
-    """
-    cx, cy = corner
-    sx, sy = quadrant
-    ox, oy = cx + sx * radius, cy + sy * radius  # centre of the curb arc
-    start = math.atan2(0.0, -sx)  # tangent point (cx, oy) on the edge x = cx
-    end = math.atan2(-sy, 0.0)  # tangent point (ox, cy) on the edge y = cy
-    sweep = (end - start + math.pi) % (2 * math.pi) - math.pi  # the quarter arc facing the corner
-    pts = [(cx, cy)]
-    for i in range(n + 1):
-        a = start + sweep * i / n
-        pts.append((ox + radius * math.cos(a), oy + radius * math.sin(a)))
-    return Polygon(name=name, vertices=tuple((float(px), float(py)) for px, py in pts))
+def fillet(corner: Point, radius: float, quadrant: tuple[int, int], name: str = "") -> Fillet:
+    """Shorthand for ``Fillet``."""
+    return Fillet(name=name, corner=corner, radius=radius, quadrant=quadrant)
 
 
 # ------------------------------------------------------------------------------------------
