@@ -88,8 +88,14 @@ class RegionNorm(StrictModel):
     """Stay within regions of the plan (e.g. the turning corridor of a junction)."""
 
     kind: Literal["regions"] = "regions"
-    normal: tuple[Region, ...] = param(..., "-", "scenario", "the OV centre in any of these: normal", min_length=1)
+    normal: tuple[Region, ...] = param(..., "-", "scenario", "the OV centre in any of these: normal")
     marginal: tuple[Region, ...] = param((), "-", "scenario", "else in any of these: marginal; elsewhere: violation")
+
+    @model_validator(mode="after")
+    def _check(self) -> "RegionNorm":
+        if not self.normal:
+            raise ValueError("normal: needs at least one region")
+        return self
 
 
 Norm = Annotated[Union[LaneNorm, SpeedNorm, PavedNorm, StopLineNorm, RegionNorm], Field(discriminator="kind")]
