@@ -381,7 +381,8 @@ def simulate_front_to_rear(
     try:
         trace.to_parquet(staging / f"{name}.parquet", particles=particles)
         title = f"{scenario.name} · v0 {speed:g} m/s, gap {gap:g} s · {preset}/{variant} · repetition {seed} (seed {run_seed_value})"
-        plot_run(trace, staging / f"{name}.png", road=scenario.road, log10_rate=params.accumulator.log10_rate, title=title)
+        plot_run(trace, staging / f"{name}.png", road=scenario.road, log10_rate=params.accumulator.log10_rate,
+                 evidence_threshold=params.accumulator.threshold, title=title)
         (staging / f"{name}.json").write_text(json.dumps(json_safe(record), indent=2))
         mode = _default_file_mode()  # Trace.to_parquet's temporary file is created 0600
         for suffix in (".parquet", ".png", ".json"):
@@ -457,6 +458,7 @@ def run_benchmark(
     cache_dir = jax.config.jax_compilation_cache_dir
     return {
         "aidm_version": aidm.__version__,
+        "source": _source_state(),
         "timestamp": datetime.now(timezone.utc).isoformat(timespec="seconds"),
         "machine": {
             "platform": platform.platform(),
@@ -487,6 +489,20 @@ def run_benchmark(
         "extend": timing["extend"],
         "replan": timing["replan"],
     }
+
+
+def _source_state() -> dict[str, Any]:
+    """Git commit of the package source and whether it has uncommitted changes (None outside
+    a git checkout), so a benchmark figure can be traced to the code it measured."""
+    import subprocess
+
+    src = Path(aidm.__file__).resolve().parent
+    try:
+        commit = subprocess.run(["git", "rev-parse", "HEAD"], cwd=src, capture_output=True, text=True, timeout=10, check=True).stdout.strip()
+        dirty = subprocess.run(["git", "status", "--porcelain", "--", "."], cwd=src, capture_output=True, text=True, timeout=10, check=True).stdout.strip()
+    except (OSError, subprocess.SubprocessError):
+        return {"git_commit": None, "uncommitted_changes": None}
+    return {"git_commit": commit, "uncommitted_changes": bool(dirty)}
 
 
 def _load_average() -> float | None:

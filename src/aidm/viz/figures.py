@@ -52,6 +52,12 @@ def _default_road(trace: Trace) -> StraightRoad:
     return StraightRoad()
 
 
+def _lane_lines(road: StraightRoad) -> np.ndarray:
+    """y of the markings between adjacent lanes [m]."""
+    centres, _ = road.lane_arrays()
+    return (centres[:-1] + centres[1:]) / 2
+
+
 def _box(x: float, y: float, theta: float, length: float, width: float) -> np.ndarray:
     """(4, 2) corners of a vehicle box centred at (x, y) with heading theta."""
     c, s = np.cos(theta), np.sin(theta)
@@ -68,8 +74,7 @@ def _draw_top_down(ax, trace: Trace, k: int, road: StraightRoad, length: float, 
     x0, x1 = xs.min() - length - 3.0, xs.max() + length + 3.0
     ax.axhline(road.edge_right_y, color="k", lw=1.5)
     ax.axhline(road.edge_left_y, color="k", lw=1.5)
-    centres, _ = road.lane_arrays()
-    for y_line in (centres[:-1] + centres[1:]) / 2:
+    for y_line in _lane_lines(road):
         ax.axhline(y_line, color="0.4", lw=1.0, ls="--")
     ax.plot(trace.ego[: k + 1, 0], trace.ego[: k + 1, 1], color=EGO_COLOUR, lw=0.8, alpha=0.5)
     ax.plot(pred[..., 0], pred[..., 1], color=OTHER_COLOUR, lw=0.5, alpha=0.25)
@@ -103,6 +108,7 @@ def plot_run(
     step: int | None = None,
     road: StraightRoad | None = None,
     log10_rate: float = LOG10_RATE,
+    evidence_threshold: float = 1.0,
     vehicle_length: float = VEHICLE_LENGTH,
     vehicle_width: float = VEHICLE_WIDTH,
     title: str | None = None,
@@ -117,6 +123,7 @@ def plot_run(
       step: snapshot step of the top-down view; default ``snapshot_step(trace)``.
       road: road to draw; default: rebuilt from ``trace.meta`` for front-to-rear runs.
       log10_rate: log10 lambda; the component panel shows -lambda x log-preference.
+      evidence_threshold: re-plan threshold drawn in the evidence panel.
     Returns the path written.
     """
     path = Path(path)
@@ -152,20 +159,20 @@ def plot_run(
 
     ax_y.plot(t, trace.ego[:, 1], color=EGO_COLOUR, label="ego")
     ax_y.plot(t, trace.other[:, 1], color=OTHER_COLOUR, label="lead")
-    centres, _ = road.lane_arrays()
-    for y_line in (centres[:-1] + centres[1:]) / 2:
+    for y_line in _lane_lines(road):
         ax_y.axhline(y_line, color="0.4", lw=0.8, ls="--")
     ax_y.set_ylabel("lateral position y [m]")
 
     scaled = -(10.0**log10_rate) * np.asarray(trace.components_executed)[:, :N_PRAGMATIC]
-    for i, name in enumerate(COMPONENTS[:N_PRAGMATIC]):
-        if np.any(scaled[:, i] > 0):
-            ax_c.plot(t, np.where(scaled[:, i] > 0, scaled[:, i], np.nan), lw=1.0, label=name)
-    ax_c.set_yscale("log")
+    positive = [i for i in range(N_PRAGMATIC) if np.any(scaled[:, i] > 0)]
+    for i in positive:
+        ax_c.plot(t, np.where(scaled[:, i] > 0, scaled[:, i], np.nan), lw=1.0, label=COMPONENTS[i])
+    if positive:
+        ax_c.set_yscale("log")
     ax_c.set_ylabel("−λ · log-preference (executed plan)")
 
     ax_e.plot(t, trace.evidence, color="k", label="evidence E")
-    ax_e.axhline(1.0, color="tab:purple", lw=0.9, ls=":", label="threshold")
+    ax_e.axhline(evidence_threshold, color="tab:purple", lw=0.9, ls=":", label="threshold")
     ax_e.set_ylabel("E")
 
     for ax in (ax_v, ax_a, ax_d, ax_y, ax_c, ax_e):
