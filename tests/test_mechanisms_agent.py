@@ -131,10 +131,6 @@ def test_numeric_bundle_holds_every_float_and_no_switch(published):
     assert all(x.dtype == jnp.float64 for x in jax.tree_util.tree_leaves(num))
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "bundle.py Bundle: __getattr__ = dict.__getitem__ raises KeyError, not AttributeError, for a "
-    "missing name, so hasattr(bundle, x) raises and copy.deepcopy(bundle) fails on '__deepcopy__' "
-    "(hypothesis cannot take a Bundle as the first argument of a @given test either)"))
 def test_bundle_missing_attribute_is_attribute_error(num_published):
     import copy
 
@@ -410,10 +406,6 @@ def test_documented_pragmatic_non_conflict_components_have_maximum_zero(pragmati
     assert np.all(comps[:, :6] <= 0.0)
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "documented preset (severity_form='si'): the severity 0.2 + 0.8 (v_e - v_o cos dtheta)/10 of "
-    "preferences.py is not floored; following a faster lead inside the safety margin makes the "
-    "safety term 0.5 g_C sev POSITIVE (+200 per step here), so collision_safety > 0"))
 def test_documented_collision_component_has_maximum_zero(pragmatic_documented, tools):
     v_ego, v_ov, gap = 10.0, 13.0, 5.0  # lead 5 m ahead (centre to centre), 3 m/s faster
     x_ego = v_ego * DT * np.arange(1, H_P + 1)
@@ -667,10 +659,6 @@ def test_belief_tracks_the_lead_position(belief_run):
         assert abs(parts[:, L.EGO_X].mean() - truth[L.EGO_X]) < 0.01
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "belief.py make_update: kernel_var = h^2 var + variance_floor adds sd ~3e-5 to the degenerate "
-    "ego dimensions at every update; once var > degenerate_variance they join the KDE and the ego "
-    "spread random-walks (~4e-4 m after 8 steps) instead of staying degenerate"))
 def test_belief_ego_dimensions_stay_degenerate(belief_run):
     for truth, parts in belief_run:
         assert np.all(parts[:, L.EGO].std(axis=0) < 1e-6)
@@ -872,10 +860,6 @@ def test_driver_output_independent_of_hidden_script_memory(tiny_driver, tools, f
     assert i1.surprise == i2.surprise
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "driver.py Driver.init: applied_accel=jnp.asarray(0.0) and neutral_count=jnp.asarray(0) are "
-    "weak-typed, Driver.step returns strongly typed ones, so the jitted prepare/replan are traced and "
-    "compiled a second time at step 1 (~30 s for the tiny driver)"))
 def test_driver_state_types_stable_across_steps(tiny_driver, tools, f2r):
     _, _, obs = tools.first_observation(f2r)
     raw = tiny_driver.init(obs, jax.random.key(0))

@@ -47,7 +47,8 @@ def make_update(transition, dt: float, n: int, use_looming: bool, rule: str, ddp
 
         var = prior.var(axis=0)
         h = bandwidth_factor(var, n, num.belief.degenerate_variance, rule)
-        kernel_var = h**2 * var + num.belief.variance_floor  # (12,)
+        # Degenerate dimensions (the ego's) keep zero kernel variance so they stay exact.
+        kernel_var = jnp.where(var > num.belief.degenerate_variance, h**2 * var + num.belief.variance_floor, 0.0)  # (12,)
 
         width = vp.width
         a_ego = prev_action[0]

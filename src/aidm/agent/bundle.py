@@ -18,7 +18,11 @@ from pydantic import BaseModel
 class Bundle(dict):
     """A dict with attribute access that JAX treats as a pytree."""
 
-    __getattr__ = dict.__getitem__
+    def __getattr__(self, name):
+        try:
+            return self[name]
+        except KeyError:
+            raise AttributeError(name) from None
 
     def tree_flatten(self):
         keys = tuple(sorted(self))

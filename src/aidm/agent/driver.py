@@ -183,12 +183,12 @@ class Driver:
         obs = jnp.asarray(observation, dtype=jnp.float64)
         p = self.params
         return DriverState(
-            t=jnp.asarray(0),
+            t=jnp.asarray(0, dtype=jnp.int64),
             particles=self._initial(self.num, obs, key),
             policy=jnp.zeros((p.prediction.horizon, 2)),
-            applied_accel=jnp.asarray(0.0),
-            neutral_count=jnp.asarray(0),
-            evidence=jnp.asarray(0.0),
+            applied_accel=jnp.asarray(0.0, dtype=jnp.float64),
+            neutral_count=jnp.asarray(0, dtype=jnp.int64),
+            evidence=jnp.asarray(0.0, dtype=jnp.float64),
             desired_speed=jnp.asarray(float(obs[L.EGO_V]) + p.preferences.speed_offset),
             prev_action=jnp.zeros(2),
         )
@@ -215,7 +215,7 @@ class Driver:
             policy=pol,
             applied_accel=action[0],
             neutral_count=count,
-            evidence=jnp.asarray(0.0 if replanned else evidence),
+            evidence=jnp.asarray(0.0 if replanned else evidence, dtype=jnp.float64),
             desired_speed=state.desired_speed,
             prev_action=action,
         )

@@ -157,7 +157,8 @@ def make_pragmatic(dt: float, road, one_sided: bool,
         if severity_form == "code":
             rel_speed = jnp.abs(ev * cos_e - v_o * cos_o)
         else:
-            rel_speed = ev - v_o * rel
+            # SI Eq. 48 is unfloored; floored at 0 so no component can exceed 0 (our choice).
+            rel_speed = jnp.maximum(ev - v_o * rel, 0.0)
         sev = pr.severity_floor + (1 - pr.severity_floor) * rel_speed / pr.severity_ref_speed
         in_path = (lon > 0) & (jnp.abs(lat) < pr.conflict_gate_widths * d)
         phi, dphi, _ = looming(lon, v_c, 0.0, d)
