@@ -37,7 +37,7 @@ from pathlib import Path
 from typing import Annotated, Any, Literal, Union
 
 import numpy as np
-from pydantic import Field, PrivateAttr, field_validator, model_validator
+from pydantic import Field, model_validator
 
 from aidm._model import StrictModel, param
 
@@ -196,8 +196,12 @@ class IncursionScript(StrictModel):
 
     @model_validator(mode="after")
     def _check(self) -> "IncursionScript":
-        if self.cross_delay > self.pulse1_duration + self.pulse2_duration + 5.0:
-            raise ValueError("cross_delay: lies far after the end of the steering pulses")
+        for name in ("pulse1_shape", "pulse2_shape"):
+            shape = getattr(self, name)
+            if shape[0] != 0 or shape[-1] != 0:
+                raise ValueError(f"{name}: must start and end at 0 (the steering angle is continuous)")
+            if max(abs(v) for v in shape) == 0:
+                raise ValueError(f"{name}: is all zeros")
         return self
 
 
@@ -240,7 +244,6 @@ class ReplayScript(StrictModel):
     mode: Literal["controls", "states"] = param("controls", "-", "scenario", "what the file records")
     convention: Literal["forward", "backward"] = param("forward", "-", "Source Data §1.3", "timing of recorded controls")
     theta_offset: float = param(0.0, "rad", "Source Data §1.3", "added to recorded headings (the Source Data store them relative)")
-    _data: dict = PrivateAttr(default_factory=dict)
 
     @model_validator(mode="after")
     def _load(self) -> "ReplayScript":
@@ -256,7 +259,6 @@ class ReplayScript(StrictModel):
             raise ValueError(f"file {self.file!r}: the recording starts at t = {t[0]:g} s, before t = 0")
         if np.any(np.diff(t) <= 0):
             raise ValueError(f"file {self.file!r}: column t must increase strictly")
-        self._data = data
         return self
 
 
@@ -488,7 +490,7 @@ def _interp(data: dict[str, np.ndarray], col: str, t: float) -> float | None:
 
 
 def _replay_controls(script: ReplayScript, t: float, ov, dt: float, vp) -> tuple[float, float]:
-    data = script._data
+    data = read_csv_columns(script.file)  # cached on (path, modification time)
     if script.mode == "controls":
         tq = t if script.convention == "forward" else t + dt
         a, w = _interp(data, "a", tq), _interp(data, "omega", tq)
