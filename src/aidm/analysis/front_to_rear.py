@@ -1,8 +1,10 @@
-"""Measurements of one front-to-rear run (spec/experiments.md §6.1 (d), (e) and §2.1).
+"""Measurements of one front-to-rear run (spec/experiments.md §6.1 and §2.1).
 
-Small pure functions of a ``Trace``; each states its definition. These are the deposit-style
-proxies of the OSF analysis, not the paper's piecewise-linear brake response time. Times are
-in seconds; a measurement that does not occur in the run is ``None``.
+Small pure functions of a ``Trace``; each states its definition. Most are the deposit-style
+proxies of the OSF analysis (§6.1 d, e); the paper's own measures (§6.1 a-c) are the
+piecewise-linear brake response time ``brake_rt_fit``, the fitted deceleration
+``decel_slope`` and ``inverse_ttc_at_brake`` (see ``speed_fit``). Times are in seconds; a
+measurement that does not occur in the run is ``None``.
 
 Step conventions: arrays are indexed by step k at t_k = k dt (``aidm.sim.trace``). The lead's
 acceleration ``other[k, 5]`` is the acceleration it applied over the step ending at t_k, and
@@ -13,6 +15,7 @@ k >= k_onset; a run without a lead onset has no "after onset" (every such measur
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -35,6 +38,12 @@ LANE_LINE_Y = 1.825
 STEER_LATERAL = 0.5
 """m: a braking run "also steered" when max |y_ego| after onset reaches this. Our choice: the
 spec leaves the steering threshold of brake_steer_post open (§6.1 e)."""
+VEHICLE_LENGTH = 4.2
+"""m: vehicle length of both vehicles (Paper); bumper-to-bumper gap = centre distance - 4.2 m."""
+FIT_RESOLUTION = 0.01
+"""s: spacing of the breakpoint grid of ``speed_fit`` (§6.1 a: <= 0.01 s)."""
+STANDSTILL_SPEED = 0.01
+"""m/s: the ego is at a standstill at or below this speed (end of the ``speed_fit`` window)."""
 
 OUTCOMES = ("leave_road", "collision", "braking_pre", "lane_change", "brake_steer", "brake_only", "none")
 
@@ -114,6 +123,102 @@ def detection_prediction(
     return _after_onset(trace, lead_onset_step(trace), looming_rate(trace, width) > threshold)
 
 
+@dataclass(frozen=True)
+class SpeedFit:
+    """Continuous two-segment fit of the ego speed (§6.1 a): v(t) = level for t <= breakpoint,
+    level + slope (t - breakpoint) after it, least squares over the samples of
+    [window_start, window_end]."""
+
+    breakpoint: float  # t_b [s]
+    slope: float  # s [m/s^2], the fitted deceleration (negative when braking)
+    level: float  # c [m/s]
+    window_start: float  # lead onset [s]
+    window_end: float  # first standstill, else time of the minimum speed [s]
+    sse: float  # sum of squared residuals [(m/s)^2]
+    onset: float  # lead onset time [s] (= window_start)
+
+    @property
+    def response_time(self) -> float:
+        """Brake RT = breakpoint - lead onset [s]."""
+        return round(self.breakpoint - self.onset, 9)
+
+
+def speed_fit(trace: Trace, resolution: float = FIT_RESOLUTION, standstill: float = STANDSTILL_SPEED) -> SpeedFit | None:
+    """The paper's piecewise-linear brake-response fit (§6.1 a, after Markkula et al. 2016).
+
+    Window: the samples k_onset .. k_end, k_onset the lead onset step, k_end the first step at
+    or after it with v_ego <= ``standstill``, else the (first) step of the minimum speed.
+    Model: continuous, two segments, v(t) = c for t <= t_b and c + s (t - t_b) after; for every
+    t_b on a grid of spacing <= ``resolution`` from the window start to its last sample but
+    one, (c, s) by linear least squares; the t_b of least squared error wins (the earliest on a
+    tie). None when there is no lead onset, the ego never brakes at or after it
+    (``brake_onset`` is None: steering-only runs are excluded from the RT comparison, Paper),
+    the window has fewer than 3 samples, or the best fit has no falling segment (s >= 0).
+    """
+    k0 = lead_onset_step(trace)
+    if k0 is None or brake_onset(trace) is None:
+        return None
+    t = np.asarray(trace.t, dtype=float)
+    v = np.asarray(trace.ego[:, 4], dtype=float)
+    k_stop = _first(v <= standstill, k0)
+    k1 = k_stop if k_stop is not None else k0 + int(np.argmin(v[k0:]))
+    if k1 - k0 < 2:
+        return None
+    ts, vs = t[k0:k1 + 1], v[k0:k1 + 1]
+    n_grid = int(np.ceil((ts[-2] - ts[0]) / resolution - 1e-9)) + 1
+    tb = np.linspace(ts[0], ts[-2], max(n_grid, 2))  # (G,)
+    h = np.maximum(ts[None, :] - tb[:, None], 0.0)  # (G, n) falling-segment regressor
+    n = ts.size
+    sh, shh = h.sum(axis=1), (h**2).sum(axis=1)
+    sv, shv = vs.sum(), (h * vs).sum(axis=1)
+    det = n * shh - sh**2  # > 0: at least one sample lies after every grid breakpoint
+    c = (shh * sv - sh * shv) / det
+    s = (n * shv - sh * sv) / det
+    sse = ((c[:, None] + s[:, None] * h - vs[None, :]) ** 2).sum(axis=1)
+    best = int(np.argmin(sse))
+    if not s[best] < 0:
+        return None
+    return SpeedFit(breakpoint=float(tb[best]), slope=float(s[best]), level=float(c[best]), window_start=float(ts[0]),
+                    window_end=float(ts[-1]), sse=float(sse[best]), onset=float(t[k0]))
+
+
+def brake_rt_fit(trace: Trace) -> float | None:
+    """The paper's brake response time: ``speed_fit`` breakpoint - lead onset [s]."""
+    fit = speed_fit(trace)
+    return None if fit is None else fit.response_time
+
+
+def decel_slope(trace: Trace) -> float | None:
+    """The fitted deceleration: slope of the falling segment of ``speed_fit`` [m/s^2] (< 0)."""
+    fit = speed_fit(trace)
+    return None if fit is None else fit.slope
+
+
+def inverse_ttc(trace: Trace, time: float, ego_speed: float | None = None, length: float = VEHICLE_LENGTH) -> float | None:
+    """max(0, v_ego - v_lead) / dx at ``time`` [1/s], dx the bumper-to-bumper distance
+    x_lead - x_ego - ``length`` (centre distance less half of each 4.2 m vehicle; §6.1 c, our
+    choice of the open Delta-x definition, as the human line's x uses the gap). States are
+    interpolated linearly between the samples bracketing ``time``; ``ego_speed`` replaces the
+    interpolated ego speed if given. None when dx <= 0 (the boxes already overlap
+    longitudinally)."""
+    t = np.asarray(trace.t, dtype=float)
+    at = lambda col: float(np.interp(time, t, col))  # noqa: E731
+    dx = at(trace.other[:, 0]) - at(trace.ego[:, 0]) - length
+    if dx <= 0:
+        return None
+    v_ego = at(trace.ego[:, 4]) if ego_speed is None else float(ego_speed)
+    return max(0.0, v_ego - at(trace.other[:, 4])) / dx
+
+
+def inverse_ttc_at_brake(trace: Trace, fit: SpeedFit | None = None) -> float | None:
+    """``inverse_ttc`` at the brake onset of the paper's definition, the ``speed_fit``
+    breakpoint (Fig. 3e) [1/s], with the ego speed there taken from the fit (its level c: the
+    speed at which braking starts, not the chord between the two bracketing samples); None
+    without a fit. ``fit`` saves refitting."""
+    fit = speed_fit(trace) if fit is None else fit
+    return None if fit is None else inverse_ttc(trace, fit.breakpoint, ego_speed=fit.level)
+
+
 def outcome(trace: Trace, steer_lateral: float = STEER_LATERAL, lane_line_y: float = LANE_LINE_Y) -> str:
     """Outcome class of the run (§6.1 e), one of ``OUTCOMES``, decided in this order:
 
@@ -150,6 +255,7 @@ def outcome(trace: Trace, steer_lateral: float = STEER_LATERAL, lane_line_y: flo
 def summary(trace: Trace) -> dict[str, Any]:
     """Every measurement above, JSON-ready (floats, lists, str, bool or None); times after
     onset in seconds."""
+    fit = speed_fit(trace)
     return {
         "lead_onset_time": lead_onset_time(trace),
         "perception_delay": perception_delay(trace),
@@ -163,6 +269,9 @@ def summary(trace: Trace) -> dict[str, Any]:
         "departed": bool(np.any(trace.departed)),
         "max_abs_lateral": float(np.max(np.abs(trace.ego[:, 1]))),
         "min_speed": float(np.min(trace.ego[:, 4])),
+        "brake_rt_fit": None if fit is None else fit.response_time,
+        "decel_slope": None if fit is None else fit.slope,
+        "inverse_ttc_at_brake": None if fit is None else inverse_ttc_at_brake(trace, fit),
     }
 
 
