@@ -4,6 +4,10 @@ Commands:
   aidm simulate front-to-rear   one run: summary table, trace (Parquet), figure (PNG), record (JSON)
   aidm bench                    compile time and wall time per driver step (JSON)
   aidm config show              the resolved configuration, as a file ``--config`` accepts
+  aidm run SPEC                 an experiment spec over local processes or Dask (resumable)
+  aidm query "SQL"              DuckDB over a results folder (views summaries, runs)
+  aidm report                   the HTML report of a results folder (aidm.viz.report)
+  aidm reproduce --profile P    run the quick or paper spec, then the report
 
 Configuration files (TOML; ``.json`` with the same structure also works, and so does the JSON
 record a run writes)::
@@ -93,7 +97,7 @@ class _OneLineErrors(TyperGroup):
 
 app = typer.Typer(
     cls=_OneLineErrors,
-    help="Active-inference driver model (Schumann et al., Nat. Commun. 2026): simulate, benchmark, configure.",
+    help="Active-inference driver model (Schumann et al., Nat. Commun. 2026): simulate, benchmark, configure, run experiments, query results, report.",
     no_args_is_help=True,
     add_completion=False,
     pretty_exceptions_enable=False,
@@ -581,6 +585,183 @@ def config_show(
     else:
         header = f"# aidm {aidm.__version__}: resolved configuration (scenario overrides: {scenario})\n"
         typer.echo(header + to_toml(rec), nl=False)
+
+
+# ----------------------------------------------------------------------------- experiments
+
+PROFILES = ("quick", "paper")
+
+
+def _sweep_inputs(jobs: int | None, executor: str, scheduler: str | None, limit: int | None) -> None:
+    if executor not in ("local", "dask"):
+        raise InputError("executor", f"unknown executor {executor!r}; choose local or dask")
+    if jobs is not None and jobs < 0:
+        raise InputError("jobs", f"must be >= 0, got {jobs}")
+    if jobs == 0 and (executor == "dask" or scheduler):
+        raise InputError("jobs", "0 (compute in this process) works only with the local executor")
+    if limit is not None and limit < 0:
+        raise InputError("limit", f"must be >= 0, got {limit}")
+
+
+def _run_spec(spec: str, jobs: int | None, executor: str, scheduler: str | None, results: Path | None,
+              limit: int | None, retry_errors: bool, dry_run: bool):
+    """Shared by ``run`` and ``reproduce``: validate, expand, run, print the summary table."""
+    from aidm.experiments import SpecError, expand, load_spec
+    from aidm.experiments.store import StoreLocked
+    from aidm.experiments.sweep import run_sweep, summary_table
+
+    try:
+        _sweep_inputs(jobs, executor, scheduler, limit)
+        loaded = load_spec(spec)
+        runs = expand(loaded)
+    except (InputError, SpecError) as e:
+        raise _fail(e if isinstance(e, InputError) else InputError("", str(e)))
+    results = results if results is not None else Path("results") / loaded.name
+    if results.exists() and not results.is_dir():
+        raise _fail(InputError("results", f"{results} exists and is not a folder"))
+    console = Console()
+    if dry_run:
+        from aidm.experiments.expand import count_by
+
+        table = Table(title=f"{loaded.name}: {len(runs)} runs, {len({r.group for r in runs})} static configurations")
+        for col in ("block", "variant", "param sets", "runs"):
+            table.add_column(col)
+        psets = count_by(runs, "block", "variant", "param_set")
+        for (block, variant), n in count_by(runs, "block", "variant").items():
+            k = sum(1 for (b, v, _p) in psets if (b, v) == (block, variant))
+            table.add_row(block, variant, str(k), str(n))
+        console.print(table)
+        return loaded, results, None
+    try:
+        report = run_sweep(loaded, results, jobs=jobs, executor=executor, scheduler=scheduler, limit=limit,
+                           retry_errors=retry_errors, progress=True)
+    except StoreLocked as e:
+        raise _fail(InputError("results", str(e)))
+    _wide_console().print(summary_table(report))
+    if report.errors:
+        _print_error("runs", f"{report.errors} of {report.computed} runs failed (status 'error'); see: aidm query "
+                     f"\"SELECT variant, param_set, error FROM summaries WHERE status = 'error'\" --results {results}")
+    return loaded, results, report
+
+
+@app.command("run")
+def run_command(
+    spec: str = typer.Argument(..., help="a shipped spec (paper, quick, sensitivity) or a spec TOML file (docs/experiments.md)"),
+    jobs: Optional[int] = typer.Option(None, help="worker processes (default: the CPUs available; 0 = in this process)"),
+    executor: str = typer.Option("local", help="local (processes on this machine) or dask"),
+    scheduler: Optional[str] = typer.Option(None, help="Dask scheduler address, e.g. tcp://host:8786 (implies --executor dask)"),
+    results: Optional[Path] = typer.Option(None, help="results folder (default: results/<spec name>)"),
+    limit: Optional[int] = typer.Option(None, help="compute at most this many of the missing runs"),
+    retry_errors: bool = typer.Option(False, "--retry-errors", help="also recompute runs stored with status 'error'"),
+    dry_run: bool = typer.Option(False, "--dry-run", help="print what the spec expands to and stop"),
+) -> None:
+    """Run an experiment spec: every run not yet in the results folder (resumable)."""
+    _run_spec(spec, jobs, executor, scheduler, results, limit, retry_errors, dry_run)
+
+
+def _wide_console() -> Console:
+    """A console for tables: the terminal's width, or unlimited when printing to a file/pipe
+    (so that piped tables are not cut at 80 columns)."""
+    console = Console()
+    return console if console.is_terminal else Console(width=100_000)
+
+
+def _cell(value: Any) -> str:
+    if value is None:
+        return "—"
+    if isinstance(value, float):
+        return f"{value:.6g}"
+    return str(value)
+
+
+@app.command("query")
+def query_command(
+    sql: str = typer.Argument(..., help="SQL over the views 'summaries' (one row per run) and 'runs' (one row per step, with run_key)"),
+    results: Path = typer.Option(Path("results/quick"), help="results folder"),
+    format: str = typer.Option("table", "--format", help="table, csv or json"),
+    max_rows: int = typer.Option(200, help="show at most this many rows in a table (csv/json: all)"),
+) -> None:
+    """Query a results folder with DuckDB and print the result."""
+    import csv
+    import io
+
+    from aidm.experiments.query import query
+
+    try:
+        if format not in ("table", "csv", "json"):
+            raise InputError("format", f"unknown format {format!r}; choose table, csv or json")
+        if not results.is_dir():
+            raise InputError("results", f"{results}: no such folder")
+    except InputError as e:
+        raise _fail(e)
+    try:
+        columns, rows = query(results, sql)
+    except Exception as e:  # DuckDB's parser, binder and catalog errors
+        _print_error("sql", str(e).splitlines()[0] if str(e) else type(e).__name__)
+        raise typer.Exit(EXIT_BAD_INPUT)
+    if format == "json":
+        typer.echo(json.dumps([dict(zip(columns, map(json_safe, r))) for r in rows], indent=2, default=str))
+        return
+    if format == "csv":
+        buf = io.StringIO()
+        w = csv.writer(buf)
+        w.writerow(columns)
+        w.writerows(rows)
+        typer.echo(buf.getvalue(), nl=False)
+        return
+    table = Table(title=f"{len(rows)} rows" + (f" (first {max_rows} shown)" if len(rows) > max_rows else ""))
+    for c in columns:
+        table.add_column(c, overflow="fold")
+    for r in rows[:max_rows]:
+        table.add_row(*(_cell(v) for v in r))
+    _wide_console().print(table)
+
+
+def _build_report(results: Path, out: Path) -> None:
+    try:
+        from aidm.viz.report import build_report
+    except ImportError as e:
+        _print_error("report", f"the report module is not available ({e})")
+        raise typer.Exit(1)
+    build_report(results, out)
+
+
+@app.command("report")
+def report_command(
+    results: Path = typer.Option(Path("results/quick"), help="results folder of a sweep"),
+    out: Path = typer.Option(Path("report.html"), help="HTML file to write"),
+) -> None:
+    """Write the self-contained HTML report of a results folder."""
+    try:
+        if not results.is_dir():
+            raise InputError("results", f"{results}: no such folder")
+        if out.is_dir():
+            raise InputError("out", f"{out} is a folder; give a file name")
+    except InputError as e:
+        raise _fail(e)
+    _build_report(results, out)
+    Console().print(f"wrote {out}")
+
+
+@app.command("reproduce")
+def reproduce_command(
+    profile: str = typer.Option("quick", help="quick (326 runs, a laptop) or paper (10 432 runs, a cluster)"),
+    jobs: Optional[int] = typer.Option(None, help="worker processes (default: the CPUs available)"),
+    executor: str = typer.Option("local", help="local or dask"),
+    scheduler: Optional[str] = typer.Option(None, help="Dask scheduler address (implies --executor dask)"),
+    results: Optional[Path] = typer.Option(None, help="results folder (default: results/<profile>)"),
+    out: Optional[Path] = typer.Option(None, help="HTML report (default: <results>/report.html)"),
+) -> None:
+    """Run the profile's experiment spec (resumable), then write the report."""
+    if profile not in PROFILES:
+        raise _fail(InputError("profile", f"unknown profile {profile!r}; choose quick or paper"))
+    if out is not None and out.is_dir():
+        raise _fail(InputError("out", f"{out} is a folder; give a file name"))
+    t0 = time.perf_counter()
+    _, results_dir, _ = _run_spec(profile, jobs, executor, scheduler, results, None, False, False)
+    out = out if out is not None else results_dir / "report.html"
+    _build_report(results_dir, out)
+    Console().print(f"wrote {out}  (reproduce {profile}: {time.perf_counter() - t0:.0f} s)")
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -1,0 +1,21 @@
+"""Experiments: specifications as data, their expansion into runs, executors, the results store.
+
+- ``spec``: the TOML specification format (``load_spec``; shipped: ``paper``, ``quick``,
+  ``sensitivity``) validated by pydantic;
+- ``expand``: runs with their identity, seed, resolved parameters and run key;
+- ``executors`` / ``worker``: local processes (default) or Dask;
+- ``store``: one atomic Parquet trace and summary row per run; ``query``: DuckDB views;
+- ``sweep.run_sweep``: all of it, resumable (what ``aidm run`` calls).
+
+docs/experiments.md describes the formats and the commands.
+"""
+
+from aidm.experiments.expand import Run, expand, sweep_seed
+from aidm.experiments.spec import SpecError, load_spec, parse_spec, shipped_specs
+from aidm.experiments.store import SUMMARY_COLUMNS, SUMMARY_SCHEMA, Store
+from aidm.experiments.sweep import run_sweep
+
+__all__ = [
+    "Run", "expand", "sweep_seed", "SpecError", "load_spec", "parse_spec", "shipped_specs",
+    "SUMMARY_COLUMNS", "SUMMARY_SCHEMA", "Store", "run_sweep",
+]

@@ -1,0 +1,194 @@
+"""The results store: one trace and one summary row per run, each an atomic Parquet file.
+
+Layout of a results folder::
+
+    runs/<run_key>.parquet        the per-step trace (``Trace.to_parquet``)
+    summaries/<run_key>.parquet   one row, ``SUMMARY_SCHEMA``
+    .aidm-sweep.lock              held (flock) by the one sweep writing to the folder
+
+A run is *done* when its summary exists; the trace is written first, so a done run of status
+``ok`` always has its trace. Every file is written under a temporary name (``.tmp-*``) in its
+final folder and renamed into place (``os.replace``), so no reader ever sees a partial file
+under a final name; a sweep that is killed can leave ``.tmp-*`` files behind, and the next
+sweep on the folder removes them before it starts (it holds the lock, so they cannot belong
+to a live writer). Only the sweep's coordinating process writes; workers return their results
+to it.
+"""
+
+from __future__ import annotations
+
+import fcntl
+import json
+import os
+import tempfile
+from pathlib import Path
+from typing import Any, Iterable
+
+import pyarrow as pa
+import pyarrow.parquet as pq
+
+TMP_PREFIX = ".tmp-"
+LOCK_NAME = ".aidm-sweep.lock"
+
+SUMMARY_SCHEMA = pa.schema([
+    ("run_key", pa.string()),
+    ("spec", pa.string()),
+    ("scenario", pa.string()),
+    ("scenario_variant", pa.string()),
+    ("speed", pa.float64()),
+    ("gap", pa.float64()),
+    ("variant", pa.string()),
+    ("param_set", pa.string()),
+    ("repetition", pa.int64()),
+    ("seed", pa.int64()),
+    ("status", pa.string()),
+    ("error", pa.string()),
+    ("outcome", pa.string()),
+    ("brake_rt", pa.float64()),
+    ("steer_rt", pa.float64()),
+    ("brake_onset", pa.float64()),
+    ("perception_delay", pa.float64()),
+    ("first_replan_after_onset", pa.float64()),
+    ("min_acceleration", pa.float64()),
+    ("brake_rt_fit", pa.float64()),
+    ("decel_slope", pa.float64()),
+    ("inverse_ttc_at_brake", pa.float64()),
+    ("collided", pa.bool_()),
+    ("departed", pa.bool_()),
+    ("wall_s", pa.float64()),
+    ("version", pa.string()),
+    ("config_json", pa.string()),
+])
+"""Columns of a summary row (times [s], accelerations [m/s^2], inverse TTC [1/s]); the
+measurement columns are defined in ``aidm.analysis.summaries``. Rows of status ``error``
+hold null measurements (``collided``/``departed`` included) and the error message."""
+
+SUMMARY_COLUMNS = tuple(SUMMARY_SCHEMA.names)
+
+UNITS = {
+    "speed": "m/s", "gap": "s", "brake_rt": "s", "steer_rt": "s", "brake_onset": "s", "perception_delay": "s",
+    "first_replan_after_onset": "s", "min_acceleration": "m/s^2", "brake_rt_fit": "s", "decel_slope": "m/s^2",
+    "inverse_ttc_at_brake": "1/s", "wall_s": "s",
+}
+
+
+class StoreLocked(RuntimeError):
+    """Another sweep holds the results folder."""
+
+
+def _file_mode() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return 0o666 & ~mask
+
+
+def summary_table(row: dict[str, Any]) -> pa.Table:
+    """A one-row table of ``SUMMARY_SCHEMA`` (missing keys are null; unknown keys refused)."""
+    extra = set(row) - set(SUMMARY_COLUMNS)
+    if extra:
+        raise ValueError(f"summary row has unknown columns: {', '.join(sorted(extra))}")
+    table = pa.Table.from_pylist([{k: row.get(k) for k in SUMMARY_COLUMNS}], schema=SUMMARY_SCHEMA)
+    meta = {b"aidm.units": json.dumps(UNITS).encode()}
+    return table.replace_schema_metadata(meta)
+
+
+def write_table_atomic(table: pa.Table, path: Path) -> Path:
+    """Write ``table`` to ``path`` through a temporary file in the same folder + rename."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=TMP_PREFIX, suffix=".parquet")
+    os.close(fd)
+    try:
+        pq.write_table(table, tmp)
+        os.chmod(tmp, _file_mode())
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+    return path
+
+
+class Store:
+    """A results folder (see module doc). Use as a context manager to hold the lock."""
+
+    def __init__(self, root: str | os.PathLike):
+        self.root = Path(root)
+        self.runs_dir = self.root / "runs"
+        self.summaries_dir = self.root / "summaries"
+        self._lock_fd: int | None = None
+
+    # -- lifecycle
+    def open(self) -> "Store":
+        """Create the folders, take the lock (``StoreLocked`` if another sweep holds it) and
+        remove temporary files that a killed sweep left."""
+        self.runs_dir.mkdir(parents=True, exist_ok=True)
+        self.summaries_dir.mkdir(parents=True, exist_ok=True)
+        fd = os.open(self.root / LOCK_NAME, os.O_RDWR | os.O_CREAT, 0o644)
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            os.close(fd)
+            raise StoreLocked(f"{self.root}: another sweep is writing to this results folder") from None
+        self._lock_fd = fd
+        self.remove_temporary()
+        return self
+
+    def close(self) -> None:
+        if self._lock_fd is not None:
+            self.remove_temporary()
+            fcntl.flock(self._lock_fd, fcntl.LOCK_UN)
+            os.close(self._lock_fd)
+            self._lock_fd = None
+
+    def __enter__(self) -> "Store":
+        return self.open()
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    def temporary_files(self) -> list[Path]:
+        out: list[Path] = []
+        for folder in (self.runs_dir, self.summaries_dir):
+            if folder.is_dir():
+                out += [p for p in folder.iterdir() if p.name.startswith(TMP_PREFIX)]
+        return out
+
+    def remove_temporary(self) -> int:
+        files = self.temporary_files()
+        for p in files:
+            p.unlink(missing_ok=True)
+        return len(files)
+
+    # -- contents
+    def summary_path(self, key: str) -> Path:
+        return self.summaries_dir / f"{key}.parquet"
+
+    def trace_path(self, key: str) -> Path:
+        return self.runs_dir / f"{key}.parquet"
+
+    def done_keys(self) -> set[str]:
+        """Keys of the runs whose summary exists."""
+        if not self.summaries_dir.is_dir():
+            return set()
+        return {p.name[: -len(".parquet")] for p in self.summaries_dir.iterdir()
+                if p.name.endswith(".parquet") and not p.name.startswith(TMP_PREFIX)}
+
+    def error_keys(self, keys: Iterable[str] | None = None) -> set[str]:
+        """Keys (among ``keys``, default all done) whose summary has status ``error``."""
+        keys = self.done_keys() if keys is None else set(keys) & self.done_keys()
+        out = set()
+        for k in keys:
+            status = pq.read_table(self.summary_path(k), columns=["status"]).column("status")[0].as_py()
+            if status != "ok":
+                out.add(k)
+        return out
+
+    def read_summary(self, key: str) -> dict[str, Any]:
+        return pq.read_table(self.summary_path(key)).to_pylist()[0]
+
+    # -- writing (the sweep's coordinator only)
+    def write(self, row: dict[str, Any], trace: Any | None = None, particles: bool = False) -> None:
+        """Store one run: its trace (if any) first, then its summary row."""
+        key = row["run_key"]
+        if trace is not None:
+            trace.to_parquet(self.trace_path(key), particles=particles)
+        write_table_atomic(summary_table(row), self.summary_path(key))
