@@ -23,7 +23,7 @@ def _init_worker():
 
 
 def _one(job):
-    speed, gap, seed, variant, preset = job
+    speed, gap, seed, variant, preset, overrides = job
     import numpy as np
 
     from aidm.agent.presets import resolve
@@ -32,7 +32,7 @@ def _one(job):
     from aidm.world.scenario import front_to_rear
 
     sc = front_to_rear(speed, gap)
-    params = resolve(preset, variant, scenario_overrides=sc.driver_overrides)
+    params = resolve(preset, variant, overrides=overrides, scenario_overrides=sc.driver_overrides)
     t0 = time.perf_counter()
     tr = run(sc, params, seed=seed)
     row = {"speed": speed, "gap": gap, "seed": seed, "variant": variant, "wall_s": time.perf_counter() - t0}
@@ -53,9 +53,22 @@ def main():
     ap.add_argument("--variant", default="full")
     ap.add_argument("--preset", default="published")
     ap.add_argument("--out", default="results/acceptance")
+    ap.add_argument("--set", action="append", default=[], help="dotted override, e.g. planner.elite_statistics=raw")
     args = ap.parse_args()
     speeds, gaps = (10, 15, 20, 25), (0.5, 1.0, 1.5, 2.0, 2.5, 3.0, 3.5)
-    jobs = [(v, g, s, args.variant, args.preset) for g in gaps for v in speeds for s in range(args.seeds)]
+    overrides: dict = {}
+    for item in args.set:
+        path, value = item.split("=", 1)
+        try:
+            value = float(value) if "." in value or "e" in value.lower() else int(value)
+        except ValueError:
+            pass
+        node = overrides
+        *head, last = path.split(".")
+        for h in head:
+            node = node.setdefault(h, {})
+        node[last] = value
+    jobs = [(v, g, s, args.variant, args.preset, overrides) for g in gaps for v in speeds for s in range(args.seeds)]
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     t0 = time.time()

@@ -94,8 +94,8 @@ def _build(params: DriverParams, road, norms, dt: float):
         pr.heading_penalty, pr.collision_running_min, pr.severity_form, pr.aborted_min_steps, pr.linger_free_steps,
     )
     n_elite = _n_elite(params)
-    cem_extend = make_cem(pl.n_policies, n_elite, pl.iterations_extend)
-    cem_replan = make_cem(pl.n_policies, n_elite, pl.iterations_replan)
+    cem_extend = make_cem(pl.n_policies, n_elite, pl.iterations_extend, pl.elite_statistics)
+    cem_replan = make_cem(pl.n_policies, n_elite, pl.iterations_replan, pl.elite_statistics)
     pedals_on, hold = pl.pedals.enabled, pl.pedals.hold_steps
 
     def efe(num, ctx, comps):

@@ -122,6 +122,8 @@ class PlannerParams(StrictModel):
     iterations_replan: int = param(20, "-", "Code (SI §1.2)", "CEM iterations for a full re-plan", ge=1)
     a_sd_init: float = param(5.0, "m/s^2", "Paper", "first-iteration sd of sampled accelerations", gt=0)
     w_sd_init: float = param(0.1, "rad/s", "Paper", "first-iteration sd of sampled steering rates", gt=0)
+    elite_statistics: Literal["raw", "projected"] = param(
+        "raw", "-", "our choice (NOT FOUND); see docs/model_choices.md", "refit the sampling distribution to the elites' raw samples or to their pedal-projected versions")
     min_sd: float = param(0.0, "action units", "our choice (NOT FOUND; TrackB 0.001)", "floor on CEM sampling sd", ge=0)
     epistemic_weight: float = param(1.0, "-", "Code (alpha)", "alpha: weight of the epistemic value", ge=0)
     pedals: PedalParams = Field(default_factory=PedalParams)

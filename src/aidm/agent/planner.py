@@ -5,7 +5,7 @@ over decision arrays (T, 2) of ``a [m/s^2], omega [rad/s]``: ``iterations`` roun
 M decisions from a diagonal Gaussian, clipping to the action limits, scoring with
 ``evaluate(raw (M, T, 2)) -> (efe (M,), components (M, 8), projected (M, T, 2))`` (the
 evaluator applies the pedal projection), and refitting mean and sd to the beta*M best
-*projected* samples. Returns the best projected decision seen over all iterations (the paper
+samples (``elite_statistics``: their pedal-projected versions by default, or the raw samples). Returns the best projected decision seen over all iterations (the paper
 picks the best sample; whether "best" spans all iterations is not reported, and keeping the
 best can only help), its EFE and its components.
 
@@ -19,7 +19,7 @@ import jax
 import jax.numpy as jnp
 
 
-def make_cem(n_policies: int, n_elite: int, iterations: int):
+def make_cem(n_policies: int, n_elite: int, iterations: int, elite_statistics: str = "projected"):
     def cem(num, key, evaluate, mean0, sd0):
         vp = num.vehicle
         shape = (n_policies,) + mean0.shape
@@ -30,7 +30,7 @@ def make_cem(n_policies: int, n_elite: int, iterations: int):
             raw = jnp.stack([jnp.clip(raw[..., 0], -vp.a_max, vp.a_max), jnp.clip(raw[..., 1], -vp.w_max, vp.w_max)], axis=-1)
             g, comps, dec = evaluate(raw)
             _, elite = jax.lax.top_k(-g, n_elite)
-            e = dec[elite]
+            e = (raw if elite_statistics == "raw" else dec)[elite]
             mean = e.mean(axis=0)
             sd = jnp.maximum(e.std(axis=0), num.planner.min_sd)
             i = jnp.argmin(g)

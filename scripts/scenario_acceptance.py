@@ -1,0 +1,99 @@
+"""Issue 3 acceptance sweeps: lateral incursion (3 variants, full and policies-x10 on medium),
+intersection (RS/RNS x 3 speeds), benign (full and no-norms), in W local processes.
+
+    python scripts/scenario_acceptance.py --block lateral --seeds 16 --workers 2 [--set planner.elite_statistics=raw]
+
+Writes results/acceptance_scenarios/<block>.csv, one row per run.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import multiprocessing as mp
+import os
+import time
+from pathlib import Path
+
+
+def _init_worker():
+    os.environ["XLA_FLAGS"] = "--xla_cpu_multi_thread_eigen=false intra_op_parallelism_threads=1"
+
+
+def _one(job):
+    name, kwargs, variant, seed, overrides = job
+    import numpy as np
+
+    from aidm.agent.presets import resolve
+    from aidm.analysis import intersection as ia
+    from aidm.analysis import lateral_incursion as la
+    from aidm.seeding import run_seed
+    from aidm.sim import run
+    from aidm.world.scenarios_lib import build
+
+    sc = build(name, **kwargs)
+    params = resolve("published", variant, overrides=overrides, scenario_overrides=sc.driver_overrides)
+    t0 = time.perf_counter()
+    tr = run(sc, params, seed=run_seed(sc.name, {**kwargs}, variant, seed))
+    row = {"scenario": name, **{f"kw_{k}": v for k, v in kwargs.items()}, "variant": variant, "repetition": seed,
+           "wall_s": time.perf_counter() - t0}
+    if name == "intersection":
+        s = ia.summary(tr)
+    elif name in ("lateral-incursion",):
+        s = la.summary(tr)
+    else:
+        s = {"max_abs_speed_change": float(np.max(np.abs(tr.ego[:, 4] - tr.ego[0, 4]))),
+             "max_abs_y": float(np.max(np.abs(tr.ego[:, 1]))), "min_accel": float(np.min(tr.action[:, 0])),
+             "max_abs_delta": float(np.max(np.abs(tr.ego[:, 3]))), "collided": bool(np.any(tr.collided)),
+             "departed": bool(np.any(tr.departed))}
+    for k, v in s.items():
+        row[k] = " ".join(f"{x:.2f}" for x in v) if isinstance(v, (list, tuple)) else v
+    row["replan_times"] = " ".join(f"{x:.1f}" for x in tr.t[tr.replanned])
+    return row
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--block", choices=["lateral", "lateral-x10", "intersection", "benign"], required=True)
+    ap.add_argument("--seeds", type=int, default=16)
+    ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--out", default="results/acceptance_scenarios")
+    ap.add_argument("--set", action="append", default=[])
+    args = ap.parse_args()
+    overrides: dict = {}
+    for item in args.set:
+        path, value = item.split("=", 1)
+        node = overrides
+        *head, last = path.split(".")
+        for h in head:
+            node = node.setdefault(h, {})
+        node[last] = value
+    s = range(args.seeds)
+    if args.block == "lateral":
+        jobs = [("lateral-incursion", {"variant": v}, "full", r, overrides) for v in ("steep", "medium", "shallow") for r in s]
+    elif args.block == "lateral-x10":
+        jobs = [("lateral-incursion", {"variant": "medium"}, "policies-x10", r, overrides) for r in s]
+    elif args.block == "intersection":
+        jobs = [("intersection", {"variant": v, "speed": sp}, "full", r, overrides) for v in ("rs", "rns") for sp in (14.66, 15.5, 16.33) for r in s]
+    else:
+        jobs = [("benign", {}, var, r, overrides) for var in ("full", "no-norms") for r in s]
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    t0 = time.time()
+    rows = []
+    with mp.get_context("spawn").Pool(args.workers, initializer=_init_worker) as pool:
+        for i, row in enumerate(pool.imap_unordered(_one, jobs)):
+            rows.append(row)
+            print(f"[{i + 1}/{len(jobs)}] {row['scenario']} {row.get('kw_variant', '')} {row.get('kw_speed', '')} {row['variant']} r{row['repetition']}: "
+                  f"{row.get('outcome', '')} brake {row.get('brake_rt')} steer {row.get('steer_rt')} ({row['wall_s']:.1f} s) elapsed {time.time() - t0:.0f} s", flush=True)
+    keys = sorted({k for r in rows for k in r})
+    path = out / f"{args.block}.csv"
+    with open(path, "w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=keys)
+        w.writeheader()
+        w.writerows(rows)
+    print(f"wrote {path}; total wall {time.time() - t0:.0f} s")
+
+
+if __name__ == "__main__":
+    main()
