@@ -463,14 +463,16 @@ def _wasserstein_metric(key: str, rows: list[Mapping[str, Any]], percentiles: Ma
     )
 
 
+NO_LATERAL_COUNTS = "no human outcome counts exist for this scenario (the shipped shares are an inferred envelope, not data)"
+
+
 def lateral_incursion_metrics(rows: Iterable[Mapping[str, Any]], *, rng: np.random.Generator | int,
                               n_resamples: int = N_SAMPLES) -> dict[str, MetricResult]:
     """JSD_lateral (not computable: no human outcome counts) and W_lateral (module doc)."""
     gen = _rng(rng)
     rs = ok_rows(rows, "lateral-incursion")
-    reason = human.MISSING["lateral_incursion_outcome_counts"]
     return {
-        "JSD_lateral": _missing("JSD_lateral", len(rs), reason),
+        "JSD_lateral": _missing("JSD_lateral", len(rs), NO_LATERAL_COUNTS, missing=human.MISSING["lateral_incursion_outcome_counts"]),
         "W_lateral": _wasserstein_metric("W_lateral", rs, human.rt_percentiles("lateral-incursion"), gen, n_resamples),
     }
 

@@ -1,0 +1,575 @@
+"""The reproduction report: one self-contained HTML file from a results store.
+
+``build_report(results_dir, out)`` reads the per-run summary table
+(``results_dir/summaries/*.parquet``, one row per run; through DuckDB when the ``duckdb``
+module is importable, else pyarrow) and writes ``out`` atomically (temporary file in the same
+folder, then rename). The page needs nothing else: figures are embedded as base64 PNG, the
+style is inline, there are no scripts and no links to other resources.
+
+Contents:
+
+- the reproduction table: for every fit metric of the paper (``statistics.METRICS``) and a set
+  of descriptive measures (outcome shares, median response times), per variant our value
+  +- SD (posterior SD for I, bootstrap SD otherwise), the human reference, and the
+  replication target of spec/experiments.md §10 (the deposit tables shipped in
+  ``aidm/data/targets``; the paper's statements where it gives no number). A cell of an
+  ablation whose difference from the full model has |SNR| > 3 (§7.5) is marked. Where a human
+  number is missing the row says so (``human.MISSING``) instead of showing one;
+- the figures of ``aidm.viz.experiment_figures`` (full model; ablation grid; sensitivity box
+  plots when the store has non-default parameter sets);
+- the front-to-rear conditions of the full model beside the deposit's (§10.2);
+- run counts per scenario, variant and parameter set, and every failed run with its error;
+- the package version(s) and the resolved configuration(s) that produced the runs;
+- the provenance of the human data and the definitions used.
+
+Only runs whose ``param_set`` is ``default`` (or null) enter the table and the ablation grid;
+the others are sensitivity settings of their variant.
+"""
+
+from __future__ import annotations
+
+import base64
+import csv
+import datetime as _dt
+import html
+import io
+import json
+import os
+import tempfile
+import zlib
+from collections import Counter, defaultdict
+from collections.abc import Callable, Iterable, Mapping, Sequence
+from dataclasses import dataclass
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+import aidm
+from aidm.analysis import human
+from aidm.analysis import statistics as S
+from aidm.viz import experiment_figures as F
+
+DEFAULT_PARAM_SET = "default"
+BASE_VARIANT = "full"
+DEPOSIT_AGGREGATES = {"brake_onset_median": 1.20, "replan_median": 0.80}
+"""s: medians over the 896 deposited front-to-rear baseline runs (spec/experiments.md §10.2
+"Aggregates"); not derivable from the per-condition table."""
+MAX_FAILURES_SHOWN = 200
+MAX_CONFIGS_SHOWN = 30
+
+
+# --- reading the store ------------------------------------------------------------------------
+
+
+def summary_files(results_dir: str | os.PathLike) -> list[Path]:
+    """The finished summary files (hidden temporary files of writers in progress are skipped)."""
+    folder = Path(results_dir) / "summaries"
+    return sorted(p for p in folder.glob("*.parquet") if not p.name.startswith("."))
+
+
+def load_summaries(results_dir: str | os.PathLike, engine: str = "auto") -> list[dict[str, Any]]:
+    """Every summary row of the store as a dict (files with differing columns are unioned by
+    name; a missing column reads as None). ``engine``: 'duckdb', 'pyarrow' or 'auto' (DuckDB
+    when importable). Raises FileNotFoundError when the store has no summary file."""
+    files = summary_files(results_dir)
+    if not files:
+        raise FileNotFoundError(f"no summary files under {Path(results_dir) / 'summaries'}")
+    if engine == "auto":
+        try:
+            import duckdb  # noqa: F401
+
+            engine = "duckdb"
+        except ImportError:
+            engine = "pyarrow"
+    if engine == "duckdb":
+        import duckdb
+
+        paths = ", ".join("'" + str(f).replace("'", "''") + "'" for f in files)
+        con = duckdb.connect()
+        try:
+            rel = con.sql(f"SELECT * FROM read_parquet([{paths}], union_by_name = true)")
+            for name in ("to_arrow_table", "fetch_arrow_table", "arrow"):  # across duckdb versions
+                if hasattr(rel, name):
+                    table = getattr(rel, name)()
+                    break
+            else:  # pragma: no cover
+                raise RuntimeError("this duckdb has no Arrow export")
+        finally:
+            con.close()
+    elif engine == "pyarrow":
+        import pyarrow as pa
+        import pyarrow.parquet as pq
+
+        table = pa.concat_tables([pq.read_table(f) for f in files], promote_options="default")
+    else:
+        raise ValueError(f"engine must be 'auto', 'duckdb' or 'pyarrow', not {engine!r}")
+    return table.to_pylist()
+
+
+def _targets(name: str) -> list[dict[str, str]]:
+    text = resources.files("aidm").joinpath("data", "targets", name).read_text(encoding="utf-8")
+    return list(csv.DictReader(io.StringIO("\n".join(l for l in text.splitlines() if not l.startswith("#")))))
+
+
+# --- cells of the table -------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class Cell:
+    """One table value: ``mean`` +- ``sd`` over ``n`` runs, or ``note`` when there is none."""
+
+    mean: float | None
+    sd: float | None
+    n: int
+    note: str | None = None
+    percent: bool = False
+
+    def text(self) -> str:
+        if self.mean is None:
+            return self.note or "—"
+        sd = self.sd or 0.0
+        if abs(sd) <= 1e-9 * max(1.0, abs(self.mean)):  # rounding noise of a constant sample
+            sd = 0.0
+        if self.percent:
+            return f"{100 * self.mean:.1f} ± {100 * sd:.1f} %"
+        return f"{self.mean:.3g} ± {sd:.2g}"
+
+
+def _metric_cell(m: S.MetricResult | None) -> Cell:
+    if m is None:
+        return Cell(None, None, 0, "—")
+    if not m.available:
+        return Cell(None, None, m.n, "n/a: " + (m.reason or ""))
+    return Cell(m.mean, m.sd, m.n)
+
+
+def _share_cell(flags: Sequence[bool], rng: np.random.Generator, n_resamples: int) -> Cell:
+    """Share of True with its bootstrap SD (resampling n 0/1 values with replacement gives a
+    Binomial(n, k/n) count, drawn directly)."""
+    n = len(flags)
+    if n == 0:
+        return Cell(None, None, 0, "no runs", percent=True)
+    p = sum(bool(f) for f in flags) / n
+    reps = rng.binomial(n, p, size=n_resamples) / n
+    return Cell(p, float(np.std(reps, ddof=1)), n, percent=True)
+
+
+def _median_cell(values: Sequence[float | None], rng: np.random.Generator, n_resamples: int, what: str = "runs") -> Cell:
+    vals = np.array([v for v in (S._num(x) for x in values) if v is not None])
+    if vals.size == 0:
+        return Cell(None, None, 0, f"no {what}")
+    b = S.bootstrap([vals], lambda x: np.median(x, axis=-1), rng=rng, n_resamples=n_resamples, vectorized=True)
+    return Cell(b.estimate, b.sd, int(vals.size))
+
+
+@dataclass(frozen=True)
+class RowSpec:
+    """One line of the reproduction table."""
+
+    section: str
+    label: str
+    unit: str
+    human: str
+    target: str
+    compute: Callable[[list[Mapping[str, Any]], np.random.Generator, int, dict[str, S.MetricResult]], Cell]
+    lower_is_better: bool = False
+
+
+def _of(rows, scenario, variant=None):
+    rs = S.ok_rows(rows, scenario)
+    return rs if variant is None else [r for r in rs if r.get("scenario_variant") == variant]
+
+
+def _fmt_share(x: float) -> str:
+    return f"{100 * x:.1f} %"
+
+
+def _row_specs() -> list[RowSpec]:
+    specs: list[RowSpec] = []
+    lines = human.front_to_rear_lines()
+    rt_line, dec_line = lines[human.RT_VS_GAP], lines[human.DECEL_VS_INVERSE_TTC]
+    fig6 = "Fig. 6 only (no number in the text)"
+    line_text = lambda l: (f"{l.intercept:+.3g} {l.slope:+.3g}·x on [{l.x_min:g}, {l.x_max:g}] ({l.source_study}; "  # noqa: E731
+                           f"back-calculated, {l.confidence})")
+    human_text = {
+        "I_rt": line_text(rt_line), "I_decel": line_text(dec_line), "I_decel_slope": line_text(dec_line),
+        "JSD_lateral": "no human counts: " + human.MISSING["lateral_incursion_outcome_counts"],
+        "W_lateral": "RT percentiles, Johnson et al. 2025 (21–22 per variant)",
+        "JSD_intersection": "RS 0/26, RNS 15/26 collided (Ziraldo et al. 2020)",
+        "W_intersection": "RT percentiles, Ziraldo et al. 2020 (26 per variant)",
+    }
+    for key, (label, unit) in S.METRICS.items():
+        specs.append(RowSpec("Fit to human data (lower is better)", label, unit, human_text[key], fig6,
+                             lambda rows, rng, n, m, key=key: _metric_cell(m.get(key)), lower_is_better=True))
+
+    f2r_t = _targets("front_to_rear_baseline.csv")
+    sec = "Front-to-rear (deposit-style measures)"
+    coll = np.mean([float(t["collision"]) for t in f2r_t])
+    specs.append(RowSpec(sec, "collision rate", "%", "—", f"{_fmt_share(coll)} (deposit, 896 runs; only at the 0.5 s gap)",
+                         lambda rows, rng, n, m: _share_cell([r.get("outcome") == "collision" for r in _of(rows, "front-to-rear")], rng, n)))
+    for speed in (10.0, 15.0, 20.0, 25.0):
+        t = np.mean([float(x["brake_only"]) for x in f2r_t if float(x["speed_mps"]) == speed])
+        specs.append(RowSpec(sec, f"P(brake only) at {speed:g} m/s", "%", "—", f"{_fmt_share(t)} (deposit, mean over gaps)",
+                             lambda rows, rng, n, m, speed=speed: _share_cell(
+                                 [r.get("outcome") == "brake_only" for r in _of(rows, "front-to-rear") if S._num(r.get("speed")) == speed], rng, n)))
+    specs.append(RowSpec(sec, "median brake onset (a ≤ −1 m/s²) after lead onset", "s", "—",
+                         f"{DEPOSIT_AGGREGATES['brake_onset_median']:.2f} (deposit proxy)",
+                         lambda rows, rng, n, m: _median_cell([r.get("brake_onset") for r in _of(rows, "front-to-rear")], rng, n, "braking runs")))
+    specs.append(RowSpec(sec, "median first re-plan after lead onset", "s", "—", f"{DEPOSIT_AGGREGATES['replan_median']:.2f} (deposit)",
+                         lambda rows, rng, n, m: _median_cell([r.get("first_replan_after_onset") for r in _of(rows, "front-to-rear")], rng, n, "re-plans")))
+    specs.append(RowSpec(sec, "median brake RT, piecewise-linear fit", "s",
+                         f"line {rt_line(0.9):.2f}–{rt_line(3.6):.2f} s over gaps 0.9–3.6 s", "RT ≈ 1 s, flat for gaps 0.5–1.5 s, rising with the gap (Paper)",
+                         lambda rows, rng, n, m: _median_cell([r.get("brake_rt_fit") for r in _of(rows, "front-to-rear")], rng, n, "fitted brake responses")))
+
+    li_t = _targets("lateral_incursion_baseline.csv")
+    bounds = human.lateral_incursion_outcome_bounds()
+    li_pct = human.rt_percentiles("lateral-incursion")
+    sec = "Lateral incursion"
+    for v in ("steep", "medium", "shallow"):
+        for cls, col in (("collision", "collision"), ("passed_left", "passed_left")):
+            tv = {t["policies"]: float(t[col]) for t in li_t if t["variant"] == v}
+            lo, hi = bounds[v].shares[cls]
+            specs.append(RowSpec(sec, f"{v}: {cls} share", "%", f"no counts (inferred envelope {_fmt_share(lo)}–{_fmt_share(hi)}, not data)",
+                                 f"full {_fmt_share(tv['100'])}; policies-x10 {_fmt_share(tv['1000'])} (deposit, 64 runs)",
+                                 lambda rows, rng, n, m, v=v, cls=cls: _share_cell([r.get("outcome") == cls for r in _of(rows, "lateral-incursion", v)
+                                                                                   if r.get("outcome") is not None], rng, n)))
+        for resp in ("brake", "steer"):
+            specs.append(RowSpec(sec, f"{v}: median {resp} RT", "s", f"median {li_pct[(v, resp)].median:.2f} s", "model medians close to human (Paper)",
+                                 lambda rows, rng, n, m, v=v, resp=resp: _median_cell(
+                                     [r.get(f"{resp}_rt") for r in _of(rows, "lateral-incursion", v)], rng, n, f"{resp} responses")))
+
+    int_h = human.intersection_outcomes()
+    int_pct = human.rt_percentiles("intersection")
+    sec = "Intersection"
+    qual = {"rs": "most collisions avoided (Paper)", "rns": "frequent collisions, slightly fewer than humans (Paper)"}
+    for v in ("rs", "rns"):
+        h = int_h[v]
+        specs.append(RowSpec(sec, f"{v.upper()}: collision share", "%", f"{h.counts['collision']}/{h.n} = {_fmt_share(h.shares()['collision'])}", qual[v],
+                             lambda rows, rng, n, m, v=v: _share_cell([r.get("outcome") == "collision" for r in _of(rows, "intersection", v)
+                                                                       if r.get("outcome") is not None], rng, n)))
+        for resp in ("brake", "steer"):
+            specs.append(RowSpec(sec, f"{v.upper()}: median {resp} RT", "s", f"median {int_pct[(v, resp)].median:.2f} s",
+                                 "model and human medians within ≈0.2 s (Paper)",
+                                 lambda rows, rng, n, m, v=v, resp=resp: _median_cell(
+                                     [r.get(f"{resp}_rt") for r in _of(rows, "intersection", v)], rng, n, f"{resp} responses")))
+    return specs
+
+
+# --- the report -----------------------------------------------------------------------------------
+
+
+def _rng_for(seed: int, name: str) -> np.random.Generator:
+    """A generator per (seed, group name): independent of which other groups exist."""
+    return np.random.default_rng(np.random.SeedSequence([int(seed), zlib.crc32(name.encode())]))
+
+
+def _is_default(r: Mapping[str, Any]) -> bool:
+    return r.get("param_set") in (None, DEFAULT_PARAM_SET)
+
+
+def _e(x: Any) -> str:
+    return html.escape(str(x), quote=True)
+
+
+def _img(fig, alt: str, caption: str) -> str:
+    data = base64.b64encode(F.png_bytes(fig)).decode("ascii")
+    return (f'<figure><img alt="{_e(alt)}" src="data:image/png;base64,{data}">'
+            f"<figcaption>{_e(caption)}</figcaption></figure>")
+
+
+def _table(header: Sequence[str], body: Iterable[Sequence[str]], cls: str = "") -> str:
+    """Cells are HTML already (escape before)."""
+    head = "".join(f"<th>{h}</th>" for h in header)
+    rows = "".join("<tr>" + "".join(f"<td>{c}</td>" for c in r) + "</tr>" for r in body)
+    return f'<table class="{cls}"><thead><tr>{head}</tr></thead><tbody>{rows}</tbody></table>'
+
+
+CSS = """
+body{font-family:system-ui,-apple-system,'Segoe UI',sans-serif;margin:1.5em;color:#222;max-width:1600px}
+h1{font-size:1.5em}h2{font-size:1.2em;margin-top:1.6em;border-bottom:1px solid #ccc}
+table{border-collapse:collapse;font-size:12px;margin:.5em 0}
+th,td{border:1px solid #ccc;padding:3px 6px;vertical-align:top;text-align:left}
+th{background:#f0f0f0;position:sticky;top:0}
+td.num{white-space:nowrap}
+tr.section td{background:#e8eef7;font-weight:bold}
+.sig{background:#ffe9b3}
+.na{color:#888;font-style:italic}
+.scroll{overflow-x:auto}
+figure{display:inline-block;margin:.5em;vertical-align:top}
+figure img{max-width:100%;border:1px solid #ddd}
+figcaption{font-size:12px;color:#555;max-width:800px}
+pre{background:#f7f7f7;padding:.5em;font-size:11px;overflow-x:auto;max-height:30em}
+.small{font-size:12px;color:#555}
+"""
+
+
+def build_report(results_dir: str | os.PathLike, out: str | os.PathLike, *, n_samples: int = S.N_SAMPLES,
+                 seed: int = 0, engine: str = "auto", title: str = "aidm reproduction report") -> Path:
+    """Write the report of the store at ``results_dir`` to ``out`` (HTML) and return its path.
+    ``n_samples``: posterior samples and bootstrap resamples per metric (10 000, Paper); ``seed``
+    makes every draw reproducible."""
+    results_dir, out = Path(results_dir), Path(out)
+    rows = load_summaries(results_dir, engine=engine)
+    default_rows: dict[str, list[dict]] = defaultdict(list)
+    sens_rows: dict[str, dict[str, list[dict]]] = defaultdict(lambda: defaultdict(list))
+    for r in rows:
+        v = r.get("variant") or BASE_VARIANT
+        (default_rows[v] if _is_default(r) else sens_rows[v][r["param_set"]]).append(r)
+    variants = F.order_variants(default_rows)
+    metrics = {v: S.all_metrics(default_rows[v], rng=_rng_for(seed, f"metrics/{v}"), n_samples=n_samples) for v in variants}
+    sens_metrics = {v: {p: S.all_metrics(rs, rng=_rng_for(seed, f"metrics/{v}/{p}"), n_samples=n_samples)
+                        for p, rs in sorted(sets.items())} for v, sets in sens_rows.items()}
+
+    parts = [f"<h1>{_e(title)}</h1>", _header(results_dir, rows)]
+    parts.append("<h2>Reproduction table</h2>")
+    parts.append(_reproduction_table(default_rows, variants, metrics, seed, n_samples))
+    parts.append("<h2>Figures</h2>")
+    parts.append(_figures(default_rows, variants, metrics, sens_metrics))
+    if sens_metrics:
+        parts.append("<h2>Sensitivity analysis</h2>")
+        parts.append(_sensitivity_table(sens_metrics, metrics))
+    parts.append("<h2>Front-to-rear conditions: full model vs deposit (§10.2)</h2>")
+    parts.append(_f2r_conditions(default_rows.get(BASE_VARIANT, [])))
+    parts.append("<h2>Runs</h2>")
+    parts.append(_run_counts(rows))
+    parts.append("<h2>Configuration</h2>")
+    parts.append(_configurations(rows))
+    parts.append("<h2>Human reference data</h2>")
+    parts.append(_human_section())
+    parts.append("<h2>Definitions</h2>")
+    parts.append(_definitions(n_samples))
+    doc = ("<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\">"
+           f"<title>{_e(title)}</title><style>{CSS}</style></head><body>{''.join(parts)}</body></html>\n")
+    return _write_atomic(out, doc)
+
+
+def _write_atomic(out: Path, text: str) -> Path:
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=out.parent, prefix=".tmp-", suffix=".html")
+    try:
+        with os.fdopen(fd, "w", encoding="utf-8") as fh:
+            fh.write(text)
+        umask = os.umask(0)
+        os.umask(umask)
+        os.chmod(tmp, 0o666 & ~umask)  # mkstemp creates 0600
+        os.replace(tmp, out)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+    return out
+
+
+def _header(results_dir: Path, rows: list[dict]) -> str:
+    status = Counter(r.get("status") or "ok" for r in rows)
+    versions = sorted({str(r.get("version")) for r in rows if r.get("version") is not None})
+    specs = sorted({str(r.get("spec")) for r in rows if r.get("spec") is not None})
+    now = _dt.datetime.now(_dt.timezone.utc).strftime("%Y-%m-%d %H:%M UTC")
+    items = [
+        ("results", _e(results_dir.resolve())),
+        ("runs", f"{len(rows)} ({status.get('ok', 0)} ok, {sum(v for k, v in status.items() if k != 'ok')} failed)"),
+        ("specification(s)", _e(", ".join(specs) or "—")),
+        ("package version(s) of the runs", _e(", ".join(versions) or "—")),
+        ("report built by", f"aidm {_e(aidm.__version__)}, {now}"),
+    ]
+    return "<table>" + "".join(f"<tr><th>{k}</th><td>{v}</td></tr>" for k, v in items) + "</table>"
+
+
+def _reproduction_table(default_rows, variants, metrics, seed, n_samples) -> str:
+    if not variants:
+        return '<p class="na">No runs with the default parameter set.</p>'
+    header = ["measure", "unit", "human reference", "target (§10)"] + [_e(v) for v in variants]
+    section, ncols = None, len(header)
+    out_rows = []
+    for i, spec in enumerate(_row_specs()):
+        if spec.section != section:
+            section = spec.section
+            out_rows.append(f'<tr class="section"><td colspan="{ncols}">{_e(section)}</td></tr>')
+        cells = {v: spec.compute(default_rows[v], _rng_for(seed, f"row{i}/{v}"), n_samples, metrics[v]) for v in variants}
+        base = cells.get(BASE_VARIANT)
+        tds = [f"<td>{_e(spec.label)}</td>", f"<td>{_e(spec.unit)}</td>", f"<td>{_e(spec.human)}</td>", f"<td>{_e(spec.target)}</td>"]
+        for v in variants:
+            c = cells[v]
+            cls, extra = "num", ""
+            if c.mean is None:
+                cls = "na"
+            elif v != BASE_VARIANT and base is not None and base.mean is not None:
+                snr = S.snr(c.mean, c.sd or 0.0, base.mean, base.sd or 0.0)
+                if abs(snr) > S.SNR_THRESHOLD:
+                    cls += " sig"
+                    extra = f" <span class=\"small\">(SNR {snr:+.1f})</span>"
+            n = f' <span class="small">n={c.n}</span>' if c.mean is not None else ""
+            tds.append(f'<td class="{cls}">{_e(c.text())}{n}{extra}</td>')
+        out_rows.append("<tr>" + "".join(tds) + "</tr>")
+    body = "".join(out_rows)
+    head = "".join(f"<th>{h}</th>" for h in header)
+    note = ('<p class="small">Values: mean ± SD; I: posterior mean ± SD over '
+            f'{n_samples} samples; D_JS, W: bootstrap mean ± SD over {n_samples} resamples; shares and medians: the '
+            'estimate ± bootstrap SD. A highlighted cell differs from the full model with |SNR| &gt; 3 '
+            '(SNR = difference / √(SD₁² + SD₂²), §7.5). n: runs (or responses) used.</p>')
+    return f'<div class="scroll"><table><thead><tr>{head}</tr></thead><tbody>{body}</tbody></table></div>{note}'
+
+
+def _figures(default_rows, variants, metrics, sens_metrics) -> str:
+    if not variants:
+        return '<p class="na">No figures: no runs with the default parameter set.</p>'
+    v = BASE_VARIANT if BASE_VARIANT in variants else variants[0]
+    rows = default_rows[v]
+    m = metrics[v]
+    out = [f'<p class="small">Scenario figures show the variant <b>{_e(v)}</b>.</p>']
+    f2r_t = _targets("front_to_rear_baseline.csv") if v == BASE_VARIANT else None
+    li_t = None
+    if v in (BASE_VARIANT, "policies-x10"):
+        pol = "100" if v == BASE_VARIANT else "1000"
+        li_t = {t["variant"]: {"passed_left": float(t["passed_left"]), "passed_right": float(t["passed_right"]),
+                               "collision": float(t["collision"])} for t in _targets("lateral_incursion_baseline.csv") if t["policies"] == pol}
+    res = lambda k: m[k].detail.get("result") if m[k].available else None  # noqa: E731
+    if S.ok_rows(rows, "front-to-rear"):
+        out.append(_img(F.p_brake_only_vs_gap(rows, f2r_t), "P(brake only) vs gap",
+                        "Front-to-rear: share of brake-only runs per condition (denominator: all finished runs); dashed: deposit."))
+        out.append(_img(F.brake_rt_vs_gap(rows, res("I_rt")), "brake RT vs gap",
+                        "Brake RT (piecewise-linear fit) vs initial time gap, human line on its support (shaded), model MAP regression dashed."))
+        out.append(_img(F.decel_vs_inverse_ttc(rows, res("I_decel")), "deceleration vs inverse TTC",
+                        "Minimum acceleration vs inverse TTC at brake onset with the human line and the model MAP regression."))
+    for scen, tg in (("lateral-incursion", li_t), ("intersection", None)):
+        if S.ok_rows(rows, scen):
+            out.append(_img(F.outcome_bars(rows, scen, tg), f"{scen} outcomes", f"{scen}: outcome shares, model (left) and human (right)."))
+            out.append(_img(F.rt_boxplots(rows, scen), f"{scen} response times",
+                            f"{scen}: brake and steer RTs, model box (min–max whiskers) beside the human percentiles (0/25/50/75/100)."))
+    out.append(_img(F.ablation_grid(metrics), "ablation grid", "Every variant × every fit metric, mean ± SD."))
+    for var, table in sens_metrics.items():
+        out.append(_img(F.sensitivity_boxplots(table, metrics.get(var)), f"sensitivity {var}",
+                        f"Sensitivity of the {var} model: box plots of each metric's sampling distribution, whiskers 5th–95th percentile."))
+    return "".join(out)
+
+
+def _sensitivity_table(sens_metrics, metrics) -> str:
+    out = []
+    for var, table in sens_metrics.items():
+        base = metrics.get(var, {})
+        header = ["parameter set"] + [_e(S.METRICS[k][0]) for k in S.METRICS]
+        body = []
+        for label, res in [("default", base)] + sorted(table.items()):
+            cells = [_e(label)]
+            for k in S.METRICS:
+                c = _metric_cell(res.get(k))
+                txt = _e(c.text())
+                if label != "default" and c.mean is not None and k in base and base[k].available:
+                    s = S.snr_of(res[k], base[k])
+                    if abs(s) > S.SNR_THRESHOLD:
+                        txt = f'<span class="sig">{txt} (SNR {s:+.1f})</span>'
+                cells.append(txt)
+            body.append(cells)
+        out.append(f"<h3>{_e(var)}</h3><div class=\"scroll\">{_table(header, body)}</div>")
+    return "".join(out)
+
+
+OUTCOME_TARGET_COLUMNS = ("leave_road", "collision", "lane_change", "brake_steer", "brake_only", "braking_pre")
+
+
+def _f2r_conditions(rows: list[dict]) -> str:
+    rs = S.ok_rows(rows, "front-to-rear")
+    if not rs:
+        return '<p class="na">No front-to-rear runs of the full model.</p>'
+    by = defaultdict(list)
+    for r in rs:
+        by[(S._num(r.get("speed")), S._num(r.get("gap")))].append(r)
+    header = ["v₀ [m/s]", "gap [s]", "runs"] + [f"{c} ours / deposit" for c in OUTCOME_TARGET_COLUMNS] + [
+        "brake onset med. [s] ours / deposit", "re-plan med. [s] ours / deposit", "perception delay med. [s] ours / deposit",
+        "brake RT fit med. [s]"]
+    body = []
+    targets = {(float(t["speed_mps"]), float(t["gap_s"])): t for t in _targets("front_to_rear_baseline.csv")}
+
+    def med(vals):
+        v = [x for x in (S._num(y) for y in vals) if x is not None]
+        return f"{np.median(v):.2f}" if v else "—"
+
+    for (speed, gap), group in sorted(by.items(), key=lambda kv: (kv[0][0] or 0, kv[0][1] or 0)):
+        t = targets.get((speed, gap), {})
+        outs = Counter(r.get("outcome") for r in group)
+        row = [_e(speed), _e(gap), str(len(group))]
+        for c in OUTCOME_TARGET_COLUMNS:
+            row.append(f"{outs.get(c, 0) / len(group):.3f} / {_e(t.get(c, '—'))}")
+        row.append(f"{med(r.get('brake_onset') for r in group)} / {_e(t.get('brake_onset_median_s', '—'))}")
+        row.append(f"{med(r.get('first_replan_after_onset') for r in group)} / {_e(t.get('replan_after_onset_s', '—'))}")
+        row.append(f"{med(r.get('perception_delay') for r in group)} / {_e(t.get('perception_delay_s', '—'))}")
+        row.append(med(r.get("brake_rt_fit") for r in group))
+        body.append(row)
+    return f"<details><summary>{len(body)} conditions</summary><div class=\"scroll\">{_table(header, body)}</div></details>"
+
+
+def _run_counts(rows: list[dict]) -> str:
+    groups = defaultdict(list)
+    for r in rows:
+        groups[(str(r.get("scenario")), str(r.get("variant")), str(r.get("param_set") or DEFAULT_PARAM_SET))].append(r)
+    header = ["scenario", "variant", "parameter set", "runs", "ok", "failed", "seeds", "wall time [s] (sum)"]
+    body = []
+    for (scen, var, ps), g in sorted(groups.items()):
+        ok = sum(1 for r in g if (r.get("status") or "ok") == "ok")
+        wall = sum(x for x in (S._num(r.get("wall_s")) for r in g) if x is not None)
+        body.append([_e(scen), _e(var), _e(ps), str(len(g)), str(ok), str(len(g) - ok),
+                     str(len({r.get("seed") for r in g})), f"{wall:.1f}"])
+    out = [_table(header, body)]
+    failed = [r for r in rows if (r.get("status") or "ok") != "ok"]
+    if failed:
+        fh = ["run key", "scenario", "variant", "parameter set", "condition", "seed", "error"]
+        fb = []
+        for r in failed[:MAX_FAILURES_SHOWN]:
+            cond = " ".join(f"{k}={r[k]}" for k in ("scenario_variant", "speed", "gap") if r.get(k) is not None)
+            fb.append([_e(r.get("run_key")), _e(r.get("scenario")), _e(r.get("variant")), _e(r.get("param_set")), _e(cond),
+                       _e(r.get("seed")), f"<pre>{_e(str(r.get('error') or '')[:2000])}</pre>"])
+        more = f"<p class=\"small\">… and {len(failed) - MAX_FAILURES_SHOWN} more.</p>" if len(failed) > MAX_FAILURES_SHOWN else ""
+        out.append(f"<h3>Failed runs ({len(failed)})</h3>{_table(fh, fb)}{more}")
+    else:
+        out.append('<p class="small">No failed runs.</p>')
+    return "".join(out)
+
+
+def _configurations(rows: list[dict]) -> str:
+    by_config = defaultdict(set)
+    for r in rows:
+        by_config[r.get("config_json") or ""].add((str(r.get("scenario")), str(r.get("variant")), str(r.get("param_set") or DEFAULT_PARAM_SET)))
+    out = [f'<p class="small">{len(by_config)} distinct resolved configuration(s) across {len(rows)} runs.</p>']
+    for i, (cfg, users) in enumerate(sorted(by_config.items(), key=lambda kv: sorted(kv[1]))):
+        if i >= MAX_CONFIGS_SHOWN:
+            out.append(f'<p class="small">… and {len(by_config) - MAX_CONFIGS_SHOWN} more (query the store for them).</p>')
+            break
+        try:
+            text = json.dumps(json.loads(cfg), indent=1, sort_keys=True) if cfg else "(no configuration recorded)"
+        except (TypeError, ValueError):
+            text = cfg
+        who = "; ".join(" / ".join(u) for u in sorted(users)[:6]) + (" …" if len(users) > 6 else "")
+        out.append(f"<details><summary>configuration {i + 1}: {_e(who)}</summary><pre>{_e(text)}</pre></details>")
+    return "".join(out)
+
+
+def _human_section() -> str:
+    items = "".join(f"<li><b>{_e(k)}</b>: {_e(v)}</li>" for k, v in human.MISSING.items())
+    prov = []
+    for name in human.files():
+        tab = human.load_table(name)
+        prov.append(f"<li><code>{_e(name)}</code>: {_e(' '.join(tab.provenance))}</li>")
+    return (f"<p>Missing human numbers (not substituted):</p><ul>{items}</ul>"
+            f"<p>Shipped files and their provenance:</p><ul>{''.join(prov)}</ul>"
+            f"<details><summary>README of the human data</summary><pre>{_e(human.readme())}</pre></details>")
+
+
+def _definitions(n_samples: int) -> str:
+    items = [
+        "Front-to-rear brake RT: breakpoint of a continuous two-segment least-squares fit of the ego speed over [lead onset, "
+        "first standstill or minimum speed], breakpoint grid ≤ 0.01 s, minus the lead onset (first a_OV < −0.1 m/s²); runs "
+        "that never brake (a ≤ −1 m/s²) have none. Deceleration: minimum executed acceleration after onset (I_a) or the fitted "
+        "slope (I_a fitted slope). Inverse TTC at brake onset: max(0, v_ego − v_lead) / bumper-to-bumper distance at the breakpoint.",
+        f"I: Bayesian linear regression of the residuals from the human line (σ_E, σ_X empirical SDs with ddof 0; priors "
+        f"N(0, σ_E/(2σ_X)), N(0, σ_E/2)), {n_samples} posterior samples of the mean absolute residual line over the support "
+        "(closed form, including a sign change inside the support). x = bumper-to-bumper time gap (0.9–3.6 s) or inverse TTC (0–1 1/s).",
+        "D_JS: Jensen–Shannon divergence in bits (log base 2, bounded by 1; the square of SciPy's Jensen–Shannon distance), per "
+        "scenario variant, averaged. Intersection categories: collision / avoided (the human data have no steer/brake split).",
+        "W: 1-D Wasserstein distance in seconds between the model RTs and a pseudo-sample of the human trials rebuilt from the "
+        "five published percentiles (n = participants of the variant), per (variant, response), averaged; runs without the "
+        "response are excluded.",
+        f"Bootstrap: {n_samples} resamples with replacement of the model runs and of the human trials of every condition, "
+        "independently; SNR = (mean_A − mean_B)/√(SD_A² + SD_B²), |SNR| > 3 meaningful.",
+    ]
+    return "<ul>" + "".join(f"<li>{_e(i)}</li>" for i in items) + "</ul>"
