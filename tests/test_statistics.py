@@ -375,7 +375,7 @@ def test_speed_fit_finds_a_breakpoint_between_samples():
     v = 15.0 - 5.0 * np.maximum(t - 1.3, 0.0)  # breaks at 1.3 s, half-way between samples
     tr = trace_with_speed(v)
     fit = f2r.speed_fit(tr)
-    assert fit.onset == pytest.approx(0.8)
+    assert fit.window_start == pytest.approx(0.8)  # the lead onset
     assert fit.breakpoint == pytest.approx(1.3, abs=1e-9)
     assert fit.response_time == pytest.approx(0.5, abs=1e-9)
     assert fit.slope == pytest.approx(-5.0, rel=1e-9) and fit.level == pytest.approx(15.0)

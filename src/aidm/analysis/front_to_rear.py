@@ -132,15 +132,14 @@ class SpeedFit:
     breakpoint: float  # t_b [s]
     slope: float  # s [m/s^2], the fitted deceleration (negative when braking)
     level: float  # c [m/s]
-    window_start: float  # lead onset [s]
+    window_start: float  # the lead onset [s]
     window_end: float  # first standstill, else time of the minimum speed [s]
     sse: float  # sum of squared residuals [(m/s)^2]
-    onset: float  # lead onset time [s] (= window_start)
 
     @property
     def response_time(self) -> float:
-        """Brake RT = breakpoint - lead onset [s]."""
-        return round(self.breakpoint - self.onset, 9)
+        """Brake RT = breakpoint - lead onset (the window start) [s]."""
+        return round(self.breakpoint - self.window_start, 9)
 
 
 def speed_fit(trace: Trace, resolution: float = FIT_RESOLUTION, standstill: float = STANDSTILL_SPEED) -> SpeedFit | None:
@@ -179,7 +178,7 @@ def speed_fit(trace: Trace, resolution: float = FIT_RESOLUTION, standstill: floa
     if not s[best] < 0:
         return None
     return SpeedFit(breakpoint=float(tb[best]), slope=float(s[best]), level=float(c[best]), window_start=float(ts[0]),
-                    window_end=float(ts[-1]), sse=float(sse[best]), onset=float(t[k0]))
+                    window_end=float(ts[-1]), sse=float(sse[best]))
 
 
 def brake_rt_fit(trace: Trace) -> float | None:
