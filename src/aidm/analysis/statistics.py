@@ -377,7 +377,7 @@ METRICS: dict[str, tuple[str, str]] = {
 """key -> (label, unit) of every fit metric, in the order of the paper's Fig. 6 rows."""
 
 
-def _num(v) -> float | None:
+def finite_or_none(v) -> float | None:
     """A finite float, or None for None / NaN / non-numbers."""
     if v is None or isinstance(v, bool):
         return None
@@ -420,13 +420,13 @@ def front_to_rear_metrics(rows: Iterable[Mapping[str, Any]], *, rng: np.random.G
     Each metric draws from its own child generator, so they do not depend on each other."""
     gen = _rng(rng)
     rs = ok_rows(rows, "front-to-rear")
-    braked = [r for r in rs if _num(r.get("brake_rt_fit")) is not None]
-    rt = [(_num(r.get("gap")), _num(r.get("brake_rt_fit"))) for r in braked if _num(r.get("gap")) is not None]
+    braked = [r for r in rs if finite_or_none(r.get("brake_rt_fit")) is not None]
+    rt = [(finite_or_none(r.get("gap")), finite_or_none(r.get("brake_rt_fit"))) for r in braked if finite_or_none(r.get("gap")) is not None]
     lines = human.front_to_rear_lines()
 
     def decel(col):
-        return [(_num(r.get("inverse_ttc_at_brake")), _num(r.get(col))) for r in braked
-                if _num(r.get("inverse_ttc_at_brake")) is not None and _num(r.get(col)) is not None]
+        return [(finite_or_none(r.get("inverse_ttc_at_brake")), finite_or_none(r.get(col))) for r in braked
+                if finite_or_none(r.get("inverse_ttc_at_brake")) is not None and finite_or_none(r.get(col)) is not None]
 
     children = gen.spawn(3)
     return {
@@ -442,7 +442,7 @@ def _wasserstein_metric(key: str, rows: list[Mapping[str, Any]], percentiles: Ma
     components, skipped, reps = [], [], []
     for (variant, response), pct in sorted(percentiles.items()):
         model = np.array([v for r in rows if r.get("scenario_variant") == variant
-                          for v in [_num(r.get(f"{response}_rt"))] if v is not None])
+                          for v in [finite_or_none(r.get(f"{response}_rt"))] if v is not None])
         n_cond = sum(1 for r in rows if r.get("scenario_variant") == variant)
         if model.size == 0:
             skipped.append((variant, response, f"no model {response} RT among {n_cond} runs"))

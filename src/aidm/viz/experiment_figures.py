@@ -39,6 +39,7 @@ from matplotlib.figure import Figure
 
 from aidm.analysis import human
 from aidm.analysis.statistics import METRICS, MetricResult, RegressionMAE
+from aidm.analysis.statistics import finite_or_none as _num
 
 VARIANT_ORDER = (
     "full", "no-evidence-accumulation", "no-prediction-noise", "no-pedal-constraints", "no-looming",
@@ -88,14 +89,6 @@ def save_png(fig: Figure, path: str | os.PathLike, dpi: int = 100) -> Path:
     finally:
         tmp.unlink(missing_ok=True)
     return path
-
-
-def _num(v) -> float | None:
-    try:
-        f = float(v)
-    except (TypeError, ValueError):
-        return None
-    return f if np.isfinite(f) else None
 
 
 def _ok(rows: Iterable[Mapping[str, Any]], scenario: str) -> list[Mapping[str, Any]]:

@@ -157,7 +157,7 @@ def _share_cell(flags: Sequence[bool], rng: np.random.Generator, n_resamples: in
 
 
 def _median_cell(values: Sequence[float | None], rng: np.random.Generator, n_resamples: int, what: str = "runs") -> Cell:
-    vals = np.array([v for v in (S._num(x) for x in values) if v is not None])
+    vals = np.array([v for v in (S.finite_or_none(x) for x in values) if v is not None])
     if vals.size == 0:
         return Cell(None, None, 0, f"no {what}")
     b = S.bootstrap([vals], lambda x: np.median(x, axis=-1), rng=rng, n_resamples=n_resamples, vectorized=True)
@@ -213,7 +213,7 @@ def _row_specs() -> list[RowSpec]:
         t = np.mean([float(x["brake_only"]) for x in f2r_t if float(x["speed_mps"]) == speed])
         specs.append(RowSpec(sec, f"P(brake only) at {speed:g} m/s", "%", "—", f"{_fmt_share(t)} (deposit, mean over gaps)",
                              lambda rows, rng, n, m, speed=speed: _share_cell(
-                                 [r.get("outcome") == "brake_only" for r in _of(rows, "front-to-rear") if S._num(r.get("speed")) == speed], rng, n)))
+                                 [r.get("outcome") == "brake_only" for r in _of(rows, "front-to-rear") if S.finite_or_none(r.get("speed")) == speed], rng, n)))
     specs.append(RowSpec(sec, "median brake onset (a ≤ −1 m/s²) after lead onset", "s", "—",
                          f"{DEPOSIT_AGGREGATES['brake_onset_median']:.2f} (deposit proxy)",
                          lambda rows, rng, n, m: _median_cell([r.get("brake_onset") for r in _of(rows, "front-to-rear")], rng, n, "braking runs")))
@@ -474,7 +474,7 @@ def _f2r_conditions(rows: list[dict]) -> str:
         return '<p class="na">No front-to-rear runs of the full model.</p>'
     by = defaultdict(list)
     for r in rs:
-        by[(S._num(r.get("speed")), S._num(r.get("gap")))].append(r)
+        by[(S.finite_or_none(r.get("speed")), S.finite_or_none(r.get("gap")))].append(r)
     header = ["v₀ [m/s]", "gap [s]", "runs"] + [f"{c} ours / deposit" for c in OUTCOME_TARGET_COLUMNS] + [
         "brake onset med. [s] ours / deposit", "re-plan med. [s] ours / deposit", "perception delay med. [s] ours / deposit",
         "brake RT fit med. [s]"]
@@ -482,7 +482,7 @@ def _f2r_conditions(rows: list[dict]) -> str:
     targets = {(float(t["speed_mps"]), float(t["gap_s"])): t for t in _targets("front_to_rear_baseline.csv")}
 
     def med(vals):
-        v = [x for x in (S._num(y) for y in vals) if x is not None]
+        v = [x for x in (S.finite_or_none(y) for y in vals) if x is not None]
         return f"{np.median(v):.2f}" if v else "—"
 
     for (speed, gap), group in sorted(by.items(), key=lambda kv: (kv[0][0] or 0, kv[0][1] or 0)):
@@ -507,7 +507,7 @@ def _run_counts(rows: list[dict]) -> str:
     body = []
     for (scen, var, ps), g in sorted(groups.items()):
         ok = sum(1 for r in g if (r.get("status") or "ok") == "ok")
-        wall = sum(x for x in (S._num(r.get("wall_s")) for r in g) if x is not None)
+        wall = sum(x for x in (S.finite_or_none(r.get("wall_s")) for r in g) if x is not None)
         body.append([_e(scen), _e(var), _e(ps), str(len(g)), str(ok), str(len(g) - ok),
                      str(len({r.get("seed") for r in g})), f"{wall:.1f}"])
     out = [_table(header, body)]
