@@ -19,19 +19,17 @@ where the quantity does not occur or is not defined for the scenario):
   |delta| > 0.0077 rad, interpolated) from the scenario's onset (front-to-rear: the lead's
   braking onset, first a_OV < -0.1 m/s^2; lateral incursion: the incursion trigger;
   intersection, benign and custom: ``meta["onset_time"]``);
-- front-to-rear only: ``brake_onset``, ``perception_delay``, ``first_replan_after_onset``,
-  ``min_acceleration`` (deposit-style proxies of ``front_to_rear.summary``) and
+- front-to-rear only (``front_to_rear.summary``): ``brake_onset``, ``perception_delay``,
+  ``first_replan_after_onset``, ``min_acceleration`` (the deposit-style proxies, §6.1 d) and
   ``brake_rt_fit``, ``decel_slope``, ``inverse_ttc_at_brake`` (the paper's piecewise-linear
-  fit, spec/experiments.md §6.1 a-c) — taken from ``front_to_rear.summary`` when it reports
-  them, else from functions of those names in ``aidm.analysis.front_to_rear``; None while
-  neither exists;
+  speed fit, §6.1 a-c);
 - ``collided`` / ``departed``: the boxes overlapped / the ego left the road at some step.
 """
 
 from __future__ import annotations
 
 import math
-from typing import Any, Callable
+from typing import Any
 
 import numpy as np
 
@@ -91,14 +89,6 @@ def describe_scenario(scenario: Any) -> dict[str, Any]:
     }
 
 
-def _optional_fit(measures: dict[str, Any], trace: Trace, name: str) -> float | None:
-    """A fit measure from ``front_to_rear.summary`` or a same-named function (see module doc)."""
-    if name in measures:
-        return _finite_or_none(measures[name])
-    fn: Callable[[Trace], Any] | None = getattr(front_to_rear, name, None)
-    return _finite_or_none(fn(trace)) if callable(fn) else None
-
-
 def _empty() -> dict[str, Any]:
     return {k: None for k in MEASUREMENT_FIELDS}
 
@@ -114,13 +104,11 @@ def summarise(trace: Trace, scenario: Any) -> dict[str, Any]:
     if kind == "front-to-rear":
         m = front_to_rear.summary(trace)
         onset = front_to_rear.lead_onset_time(trace)
-        for key in ("outcome", "brake_onset", "perception_delay", "first_replan_after_onset", "min_acceleration"):
+        for key in ("outcome", "brake_onset", "perception_delay", "first_replan_after_onset", "min_acceleration") + FIT_FIELDS:
             row[key] = m[key]
         if onset is not None:
             row["brake_rt"] = R.brake_response_time(trace, onset)
             row["steer_rt"] = R.steer_response_time(trace, onset)
-        for key in FIT_FIELDS:
-            row[key] = _optional_fit(m, trace, key)
         row["collided"], row["departed"] = bool(m["collided"]), bool(m["departed"])
     elif kind in ("lateral-incursion", "benign"):
         m = lateral_incursion.summary(trace)
@@ -133,7 +121,7 @@ def summarise(trace: Trace, scenario: Any) -> dict[str, Any]:
         row["brake_rt"] = R.brake_response_time(trace, onset)
         row["steer_rt"] = R.steer_response_time(trace, onset)
         row["outcome"] = "collision" if row["collided"] else ("leave_road" if row["departed"] else "none")
-    for key in ("brake_rt", "steer_rt", "brake_onset", "perception_delay", "first_replan_after_onset", "min_acceleration"):
+    for key in ("brake_rt", "steer_rt", "brake_onset", "perception_delay", "first_replan_after_onset", "min_acceleration") + FIT_FIELDS:
         row[key] = _finite_or_none(row[key])
     row["collided"] = bool(np.bool_(row["collided"]))
     row["departed"] = bool(np.bool_(row["departed"]))
