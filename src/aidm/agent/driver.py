@@ -92,6 +92,7 @@ def _build(params: DriverParams, road, norms, dt: float):
     pragmatic = make_pragmatic(
         dt, road, pr.inverse_tau_one_sided, pr.effort_total_acceleration, pr.lane_change_bookkeeping,
         pr.heading_penalty, pr.collision_running_min, pr.severity_form, pr.aborted_min_steps, pr.linger_free_steps,
+        pr.collision_geometry,
     )
     n_elite = _n_elite(params)
     cem_extend = make_cem(pl.n_policies, n_elite, pl.iterations_extend, pl.elite_statistics)

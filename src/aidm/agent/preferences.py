@@ -63,7 +63,8 @@ def lane_cost(num, road, y):
 
 def make_pragmatic(dt: float, road, one_sided: bool,
                    effort_total: bool, bookkeeping: bool, heading_penalty: bool, running_min: bool,
-                   severity_form: str, aborted_min_steps: int, linger_free_steps: int):
+                   severity_form: str, aborted_min_steps: int, linger_free_steps: int,
+                   collision_geometry: str = "heading-aware"):
     """Build the pragmatic-value function for a road (``aidm.world.road.StraightRoad``, static)."""
     c_np, d_np = road.lane_arrays()
     lanes = (jnp.asarray(c_np), jnp.asarray(d_np), road.lane_width)
@@ -153,14 +154,23 @@ def make_pragmatic(dt: float, road, one_sided: bool,
         length = vp.lf + vp.lr
         d = vp.width
         box = pr.collision_box_factor
-        collide = (jnp.abs(lat) <= box * d) & (jnp.abs(lon) <= box * length)
+        if collision_geometry == "heading-aware":
+            # Half extents of the OV's box along the ego's lateral and longitudinal axes; for
+            # aligned or opposing vehicles (|cos| = 1) they are d/2 and L/2, the code's box.
+            sin_rel = jnp.abs(sin_o * cos_e - cos_o * sin_e)
+            abs_rel = jnp.abs(rel)
+            half_lat = 0.5 * d + 0.5 * (length * sin_rel + d * abs_rel)
+            half_lon = 0.5 * length + 0.5 * (length * abs_rel + d * sin_rel)
+        else:
+            half_lat, half_lon = d, length
+        collide = (jnp.abs(lat) <= box * half_lat) & (jnp.abs(lon) <= box * half_lon)
         if severity_form == "code":
             rel_speed = jnp.abs(ev * cos_e - v_o * cos_o)
         else:
             # SI Eq. 48 is unfloored; floored at 0 so no component can exceed 0 (our choice).
             rel_speed = jnp.maximum(ev - v_o * rel, 0.0)
         sev = pr.severity_floor + (1 - pr.severity_floor) * rel_speed / pr.severity_ref_speed
-        in_path = (lon > 0) & (jnp.abs(lat) < pr.conflict_gate_widths * d)
+        in_path = (lon > 0) & (jnp.abs(lat) < pr.conflict_gate_widths * half_lat)
         phi, dphi, _ = looming(lon, v_c, 0.0, d)
         inv_tau = dphi / phi
         if one_sided:

@@ -46,7 +46,8 @@ def profile_step(params: DriverParams, scenario, repeats: int = 7) -> dict[str, 
     predict = jax.jit(make_predict(transition, h))
     update = jax.jit(make_update(transition, dt, n, params.perception.looming, params.belief.bandwidth_rule, params.perception.subthreshold_ddphi_mode))
     prag = make_pragmatic(dt, scenario.road, pr.inverse_tau_one_sided, pr.effort_total_acceleration, pr.lane_change_bookkeeping,
-                          pr.heading_penalty, pr.collision_running_min, pr.severity_form, pr.aborted_min_steps, pr.linger_free_steps)
+                          pr.heading_penalty, pr.collision_running_min, pr.severity_form, pr.aborted_min_steps, pr.linger_free_steps,
+                          pr.collision_geometry)
     e, o = scenario.ego, scenario.other
     obs = jnp.array([e.x, e.y, e.theta, e.delta, e.v, o.x, o.y, o.theta, o.delta, o.v, 0.0, 0.0])
     key = jax.random.key(0)
