@@ -441,3 +441,23 @@ def test_sigkill_part_way_then_resume_recomputes_nothing_finished(tmp_path):
     assert len(list((results / "runs").iterdir())) == 24
     rows = _summaries(results)
     assert all(r["status"] == "ok" for r in rows.values())
+
+
+@pytest.mark.timeout(900)
+def test_a_killed_worker_is_replaced_and_its_run_recomputed(tmp_path):
+    from aidm.experiments.executors import run_local
+
+    runs = expand(load_spec(tiny_spec(tmp_path, n_steps=8, variants=("full",))))
+    done: dict[str, dict] = {}
+    pids: list[int] = []
+
+    def on_result(run, row, trace, who):
+        done[run.run_key] = row
+        pids.append(who[0])
+        if len(done) == 1:
+            os.kill(who[0], signal.SIGKILL)
+
+    run_local(runs, 1, on_result)
+    assert sorted(done) == sorted(r.run_key for r in runs)
+    assert all(row["status"] == "ok" for row in done.values())
+    assert len(set(pids)) == 2 and pids[0] != pids[-1]

@@ -637,6 +637,9 @@ def _run_spec(spec: str, jobs: int | None, executor: str, scheduler: str | None,
                            retry_errors=retry_errors, progress=True)
     except StoreLocked as e:
         raise _fail(InputError("results", str(e)))
+    except KeyboardInterrupt:
+        _print_error("interrupted", f"every finished run is stored in {results}; run the same command again to resume")
+        raise typer.Exit(130)
     _wide_console().print(summary_table(report))
     if report.errors:
         _print_error("runs", f"{report.errors} of {report.computed} runs failed (status 'error'); see: aidm query "

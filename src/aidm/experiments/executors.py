@@ -1,8 +1,9 @@
 """Executors: where the runs of a sweep are computed.
 
 Each executor takes the runs (already ordered by static configuration, ``Run.group``) and a
-callback ``on_result(run, row, trace)`` that the coordinating process calls for every
-finished run, in completion order. A run's result depends only on the run (its seed and
+callback ``on_result(run, row, trace, worker)`` that the coordinating process calls for every
+finished run, in completion order (``worker``: (pid, peak resident memory in MiB) of the
+process that computed it, or None). A run's result depends only on the run (its seed and
 configuration), never on the executor, the number of workers or the order.
 
 - ``run_inprocess``: in this process, one after the other (``--jobs 0``; for debugging).
@@ -31,9 +32,9 @@ from dataclasses import dataclass, field
 from multiprocessing.connection import wait
 from typing import Any, Callable, Iterator
 
-from aidm.experiments.worker import compute, dask_compute, single_thread_environ, worker_loop
+from aidm.experiments.worker import compute, dask_compute, peak_rss_mib, single_thread_environ, worker_loop
 
-OnResult = Callable[[Any, dict, Any], None]
+OnResult = Callable[[Any, dict, Any, Any], None]
 
 
 @contextlib.contextmanager
@@ -58,7 +59,7 @@ def _error_row(run: Any, message: str) -> dict[str, Any]:
 def run_inprocess(runs: list[Any], on_result: OnResult) -> None:
     for run in runs:
         row, trace = compute(run)
-        on_result(run, row, trace)
+        on_result(run, row, trace, (os.getpid(), peak_rss_mib()))
 
 
 # ----------------------------------------------------------------------------- local processes
@@ -70,6 +71,7 @@ class _Worker:
     conn: Any
     group: int | None = None
     index: int | None = None  # the run it is computing
+    broken: bool = False  # its pipe failed: replace it
 
 
 @dataclass
@@ -117,6 +119,7 @@ def run_local(runs: list[Any], jobs: int, on_result: OnResult, *, poll_s: float 
     dispatch = _Dispatcher(runs)
     deaths: dict[int, int] = {}
     workers: list[_Worker] = []
+    n_workers = min(jobs, len(runs))
 
     def start() -> _Worker:
         parent, child = ctx.Pipe(duplex=True)
@@ -126,54 +129,74 @@ def run_local(runs: list[Any], jobs: int, on_result: OnResult, *, poll_s: float 
         child.close()
         return _Worker(proc, parent)
 
-    def assign(w: _Worker) -> bool:
-        i = dispatch.next_for(w)
-        if i is None:
-            return False
-        w.index, w.group = i, runs[i].group
-        w.conn.send((i, runs[i]))
-        return True
+    def retire(w: _Worker) -> None:
+        workers.remove(w)
+        if w.proc.is_alive():
+            w.proc.terminate()
+        w.proc.join(timeout=5)
+        with contextlib.suppress(Exception):
+            w.conn.close()
 
-    try:
-        for _ in range(min(jobs, len(runs))):
+    def died(w: _Worker) -> None:
+        """``w`` died while computing run ``w.index``: hand the run out again, or record it."""
+        index, code = w.index, w.proc.exitcode
+        w.index = None
+        retire(w)
+        deaths[index] = deaths.get(index, 0) + 1
+        if deaths[index] >= 2:
+            message = f"WorkerDied: the worker process died twice running this run (exit code {code})"
+            on_result(runs[index], _error_row(runs[index], message), None, None)
+        else:
+            dispatch.give_back(index)
+
+    def refill() -> None:
+        """Replace broken or dead idle workers, then give every idle worker a run."""
+        for w in [w for w in workers if w.index is None and (w.broken or not w.proc.is_alive())]:
+            retire(w)
+        while len(workers) < n_workers and dispatch.left() > sum(w.index is None for w in workers):
             workers.append(start())
         for w in workers:
-            assign(w)
-        while any(w.index is not None for w in workers):
+            if w.index is not None or w.broken:
+                continue
+            i = dispatch.next_for(w)
+            if i is None:
+                return
+            try:
+                w.conn.send((i, runs[i]))
+            except (BrokenPipeError, EOFError, OSError):
+                dispatch.give_back(i)
+                w.broken = True
+                continue
+            w.index, w.group = i, runs[i].group
+
+    try:
+        while True:
+            refill()
             busy = [w for w in workers if w.index is not None]
+            if not busy:
+                if not dispatch.left():
+                    break
+                continue  # every idle worker was broken; refill replaces them
             ready = wait([w.conn for w in busy] + [w.proc.sentinel for w in busy], timeout=poll_s)
             for w in busy:
                 if w.conn in ready or (w.proc.sentinel in ready and w.conn.poll()):
                     try:
-                        index, (row, trace), _pid = w.conn.recv()
+                        index, (row, trace), who = w.conn.recv()
                     except (EOFError, OSError):
                         index = None
                     if index is not None:
                         w.index = None
                         dispatch.warm.add(runs[index].group)
-                        on_result(runs[index], row, trace)
-                        assign(w)
+                        on_result(runs[index], row, trace, who)
                         continue
                 if w.proc.sentinel in ready or not w.proc.is_alive():
-                    index, code = w.index, w.proc.exitcode
-                    w.proc.join(timeout=1)
-                    w.conn.close()
-                    workers.remove(w)
-                    deaths[index] = deaths.get(index, 0) + 1
-                    if deaths[index] >= 2:
-                        on_result(runs[index], _error_row(runs[index], f"WorkerDied: the worker process died twice running this run (exit code {code})"), None)
-                    else:
-                        dispatch.give_back(index)
-                    if dispatch.left():
-                        nw = start()
-                        workers.append(nw)
-                        assign(nw)
+                    died(w)
     finally:
         for w in workers:
             with contextlib.suppress(Exception):
                 if w.index is None:
                     w.conn.send(None)
-        for w in workers:
+        for w in list(workers):
             w.proc.join(timeout=5 if w.index is None else 0)
             if w.proc.is_alive():
                 w.proc.terminate()
@@ -220,11 +243,11 @@ def run_dask(runs: list[Any], jobs: int, on_result: OnResult, *, scheduler: str 
         for fut in pending:
             i = index_of.pop(fut)
             try:
-                row, trace = fut.result()
+                row, trace, who = fut.result()
             except Exception as e:  # a worker died (KilledWorker) or the task could not be run
-                row, trace = _error_row(runs[i], f"{type(e).__name__}: {e}"), None
+                row, trace, who = _error_row(runs[i], f"{type(e).__name__}: {e}"), None, None
             fut.release()
-            on_result(runs[i], row, trace)
+            on_result(runs[i], row, trace, who)
             submit_next()
     finally:
         client.close()

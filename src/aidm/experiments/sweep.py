@@ -39,6 +39,8 @@ class SweepReport:
     planned_by: dict[tuple[str, str], int] = field(default_factory=dict)
     skipped_by: dict[tuple[str, str], int] = field(default_factory=dict)
     computed_by: dict[tuple[str, str], list[tuple[str, float | None]]] = field(default_factory=dict)
+    worker_peak_rss_mib: dict[int, float] = field(default_factory=dict)
+    """Peak resident memory [MiB] of each worker process (by pid) that computed a run."""
 
 
 def default_jobs() -> int:
@@ -104,13 +106,16 @@ def run_sweep(
                              pending=len(todo), planned_by=_by(runs), skipped_by=_by(skipped))
         bar = _Progress(len(todo), loaded.name, progress, console)
 
-        def on_result(run: Run, row: dict[str, Any], trace: Any) -> None:
+        def on_result(run: Run, row: dict[str, Any], trace: Any, worker: Any = None) -> None:
             store.write(row, trace if row.get("status") == "ok" else None, particles=run.particles)
             report.computed += 1
             report.ok += row.get("status") == "ok"
             report.errors += row.get("status") != "ok"
             report.rows.append(row)
             report.computed_by.setdefault((run.block, run.variant), []).append((row.get("status"), row.get("wall_s")))
+            if worker is not None and worker[1] is not None:
+                pid, rss = worker
+                report.worker_peak_rss_mib[pid] = max(rss, report.worker_peak_rss_mib.get(pid, 0.0))
             if on_row is not None:
                 on_row(row)
             bar.advance(row.get("status") != "ok")
@@ -179,7 +184,10 @@ def summary_table(report: SweepReport):
 
     from rich.table import Table
 
-    table = Table(title=f"aidm run {report.spec} → {report.results}  ({report.wall_s:.0f} s)")
+    title = f"aidm run {report.spec} → {report.results}  ({report.wall_s:.0f} s)"
+    if report.worker_peak_rss_mib:
+        title += f"; peak worker memory {max(report.worker_peak_rss_mib.values()):.0f} MiB ({len(report.worker_peak_rss_mib)} workers)"
+    table = Table(title=title)
     for col, justify in (("block", "left"), ("variant", "left"), ("runs", "right"), ("stored before", "right"),
                          ("computed", "right"), ("ok", "right"), ("errors", "right"), ("median s/run", "right")):
         table.add_column(col, justify=justify, overflow="fold")

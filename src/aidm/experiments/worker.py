@@ -19,6 +19,9 @@ import time
 from typing import Any
 
 SINGLE_THREAD_ENV = {
+    # The XLA flags below do not switch off the CPU client's intra-op (Eigen) thread pool of
+    # this JAX version (its tf_XLAEigen threads stay busy); the pool's size is PJRT_NPROC.
+    "PJRT_NPROC": "1",
     "OMP_NUM_THREADS": "1",
     "MKL_NUM_THREADS": "1",
     "OPENBLAS_NUM_THREADS": "1",
@@ -29,7 +32,7 @@ XLA_SINGLE_THREAD = ("--xla_cpu_multi_thread_eigen=false", "intra_op_parallelism
 def single_thread_environ(environ: dict[str, str] | None = None) -> dict[str, str]:
     """A copy of ``environ`` (default ``os.environ``) with the single-thread settings:
     ``XLA_FLAGS`` gains ``--xla_cpu_multi_thread_eigen=false intra_op_parallelism_threads=1``
-    (kept flags stay), OMP/MKL/OpenBLAS threads = 1."""
+    (kept flags stay), ``PJRT_NPROC`` (XLA's CPU thread pool) and OMP/MKL/OpenBLAS threads = 1."""
     env = dict(os.environ if environ is None else environ)
     flags = env.get("XLA_FLAGS", "").split()
     for f in XLA_SINGLE_THREAD:
@@ -86,9 +89,20 @@ def compute(run: Any) -> tuple[dict[str, Any], Any]:
     return row, trace
 
 
+def peak_rss_mib() -> float | None:
+    """This process's peak resident memory [MiB] (None where the platform does not say)."""
+    try:
+        import resource
+    except ImportError:  # not on every platform
+        return None
+    kib = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+    return kib / 1024.0 if os.uname().sysname != "Darwin" else kib / 2**20
+
+
 def worker_loop(conn: Any) -> None:
     """Body of a local worker process: receive ``(index, run)`` on ``conn``, send back
-    ``(index, (row, trace), pid)``; stop on ``None`` or when the coordinator goes away."""
+    ``(index, (row, trace), (pid, peak RSS MiB))``; stop on ``None`` or when the coordinator
+    goes away."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # the coordinator decides about Ctrl-C
     pin_threads()
     while True:
@@ -101,12 +115,14 @@ def worker_loop(conn: Any) -> None:
         index, run = msg
         result = compute(run)
         try:
-            conn.send((index, result, os.getpid()))
+            conn.send((index, result, (os.getpid(), peak_rss_mib())))
         except (BrokenPipeError, EOFError, OSError):
             return
 
 
-def dask_compute(run: Any) -> tuple[dict[str, Any], Any]:
-    """``compute`` for a Dask worker (pins threads first, if JAX has not started yet)."""
+def dask_compute(run: Any) -> tuple[dict[str, Any], Any, tuple[int, float | None]]:
+    """``compute`` for a Dask worker (pins threads first, if JAX has not started yet), with
+    the worker's (pid, peak RSS MiB)."""
     pin_threads()
-    return compute(run)
+    row, trace = compute(run)
+    return row, trace, (os.getpid(), peak_rss_mib())
