@@ -2,6 +2,9 @@
 
 Commands:
   aidm simulate front-to-rear   one run: summary table, trace (Parquet), figure (PNG), record (JSON)
+  aidm simulate lateral-incursion | intersection | benign | FILE.toml
+                                the other scenarios, same outputs (aidm.cli_scenarios)
+  aidm animate TRACE.parquet | SCENARIO ...   a video of a run (MP4, or GIF)
   aidm bench                    compile time and wall time per driver step (JSON)
   aidm config show              the resolved configuration, as a file ``--config`` accepts
   aidm run SPEC                 an experiment spec over local processes or Dask (resumable)
@@ -50,6 +53,7 @@ from typer.core import TyperGroup
 from typer.exceptions import TyperException
 
 import aidm
+from aidm import cli_scenarios
 from aidm.agent.params import DriverParams
 from aidm.agent.presets import VARIANTS, ConfigError, resolve
 from aidm.seeding import run_seed
@@ -102,7 +106,11 @@ app = typer.Typer(
     add_completion=False,
     pretty_exceptions_enable=False,
 )
-simulate_app = typer.Typer(help="Simulate one run of a scenario.", no_args_is_help=True)
+simulate_app = typer.Typer(
+    cls=cli_scenarios.ScenarioFileGroup,
+    help="Simulate one run of a scenario: front-to-rear, lateral-incursion, intersection, benign, or a scenario TOML file (aidm simulate my.toml).",
+    no_args_is_help=True,
+)
 config_app = typer.Typer(help="Inspect configurations.", no_args_is_help=True)
 app.add_typer(simulate_app, name="simulate")
 app.add_typer(config_app, name="config")
@@ -417,6 +425,113 @@ def simulate_front_to_rear(
     console.print(table)
     for suffix in (".parquet", ".png", ".json"):
         console.print(f"wrote {out / (name + suffix)}")
+
+
+_ABLATION_HELP = f"driver ablation variant: {', '.join(VARIANTS)} or one defined in --config (default: full)"
+_SEED_HELP = "repetition number; the run's seed is derived from (scenario, condition, ablation variant, repetition)"
+_STEPS_HELP = "number of 0.2 s steps to simulate (default: the scenario's duration)"
+_PARTICLES_HELP = "also store the predicted OV particles and planned ego trajectory per step in the Parquet file (aidm animate reads them)"
+
+
+def _simulate_scenario(command: str, *, variant: str | None = None, speed: float | None = None, path: str | None = None,
+                       seed: int, ablation: str | None, preset: str | None, config: Path | None, out: Path, steps: int | None,
+                       particles: bool) -> None:
+    try:
+        setup = cli_scenarios.setup_scenario(command, variant=variant, speed=speed, path=path, steps=steps, preset=preset,
+                                             ablation=ablation, config=config, out=out)
+    except (InputError, ConfigError) as e:
+        raise _fail(e)
+    cli_scenarios.simulate_and_write(setup, seed, out, particles)
+
+
+@simulate_app.command("lateral-incursion")
+def simulate_lateral_incursion(
+    variant: str = typer.Option("medium", help="scenario variant: steep, medium or shallow (spec/experiments.md §3)"),
+    seed: int = typer.Option(0, min=0, help=_SEED_HELP),
+    ablation: Optional[str] = typer.Option(None, help=_ABLATION_HELP),
+    preset: Optional[str] = typer.Option(None, help="parameter preset: published or documented (default: published)"),
+    config: Optional[Path] = typer.Option(None, help="TOML file with driver.<section> overrides and variants.<name> tables (see aidm config show)"),
+    out: Path = typer.Option(Path("results/simulate"), help="output folder"),
+    steps: Optional[int] = typer.Option(None, help=_STEPS_HELP + " (60)"),
+    particles: bool = typer.Option(False, "--particles", help=_PARTICLES_HELP),
+) -> None:
+    """Opposite-direction lateral incursion at 17.88 m/s; writes <out>/<name>.parquet, .png, .json."""
+    _simulate_scenario("lateral-incursion", variant=variant, seed=seed, ablation=ablation, preset=preset, config=config,
+                       out=out, steps=steps, particles=particles)
+
+
+@simulate_app.command("intersection")
+def simulate_intersection(
+    variant: str = typer.Option("rs", help="scenario variant: rs (waits at its stop line, then turns) or rns (turns without stopping)"),
+    speed: float = typer.Option(15.5, help="ego initial speed, m/s (> 0; the paper: 14.66, 15.50, 16.33)"),
+    seed: int = typer.Option(0, min=0, help=_SEED_HELP),
+    ablation: Optional[str] = typer.Option(None, help=_ABLATION_HELP),
+    preset: Optional[str] = typer.Option(None, help="parameter preset: published or documented (default: published)"),
+    config: Optional[Path] = typer.Option(None, help="TOML configuration file (as for front-to-rear)"),
+    out: Path = typer.Option(Path("results/simulate"), help="output folder"),
+    steps: Optional[int] = typer.Option(None, help=_STEPS_HELP + " (50)"),
+    particles: bool = typer.Option(False, "--particles", help=_PARTICLES_HELP),
+) -> None:
+    """Intersection, right turn into the ego's path; writes <out>/<name>.parquet, .png, .json."""
+    _simulate_scenario("intersection", variant=variant, speed=speed, seed=seed, ablation=ablation, preset=preset,
+                       config=config, out=out, steps=steps, particles=particles)
+
+
+@simulate_app.command("benign")
+def simulate_benign(
+    seed: int = typer.Option(0, min=0, help=_SEED_HELP),
+    ablation: Optional[str] = typer.Option(None, help=_ABLATION_HELP),
+    preset: Optional[str] = typer.Option(None, help="parameter preset: published or documented (default: published)"),
+    config: Optional[Path] = typer.Option(None, help="TOML configuration file (as for front-to-rear)"),
+    out: Path = typer.Option(Path("results/simulate"), help="output folder"),
+    steps: Optional[int] = typer.Option(None, help=_STEPS_HELP + " (60)"),
+    particles: bool = typer.Option(False, "--particles", help=_PARTICLES_HELP),
+) -> None:
+    """Benign control: the oncoming vehicle passes in its own lane; writes <out>/<name>.parquet, .png, .json."""
+    _simulate_scenario("benign", seed=seed, ablation=ablation, preset=preset, config=config, out=out, steps=steps,
+                       particles=particles)
+
+
+@simulate_app.command(cli_scenarios.FILE_COMMAND, hidden=True)
+def simulate_file(
+    path: str = typer.Argument(..., help="scenario TOML file (docs/scenarios.md), or a shipped scenario name"),
+    seed: int = typer.Option(0, min=0, help=_SEED_HELP),
+    ablation: Optional[str] = typer.Option(None, help=_ABLATION_HELP),
+    preset: Optional[str] = typer.Option(None, help="parameter preset: published or documented (default: published)"),
+    config: Optional[Path] = typer.Option(None, help="TOML configuration file (as for front-to-rear)"),
+    out: Path = typer.Option(Path("results/simulate"), help="output folder"),
+    steps: Optional[int] = typer.Option(None, help=_STEPS_HELP),
+    particles: bool = typer.Option(False, "--particles", help=_PARTICLES_HELP),
+) -> None:
+    """A scenario TOML file: aidm simulate path/to/file.toml [options]; writes <out>/<name>.parquet, .png, .json."""
+    _simulate_scenario(cli_scenarios.FILE_COMMAND, path=path, seed=seed, ablation=ablation, preset=preset, config=config,
+                       out=out, steps=steps, particles=particles)
+
+
+# ----------------------------------------------------------------------------- animate
+
+
+@app.command("animate")
+def animate_command(
+    target: str = typer.Argument(..., help="a trace .parquet written with --particles, or a scenario to simulate first: front-to-rear, lateral-incursion, intersection, benign, a scenario .toml file"),
+    variant: Optional[str] = typer.Option(None, help="scenario variant (lateral-incursion: steep/medium/shallow, intersection: rs/rns); for front-to-rear the driver variant, as in simulate front-to-rear"),
+    speed: Optional[float] = typer.Option(None, help="intersection: ego speed (15.5); front-to-rear: v0 (15), m/s"),
+    gap: Optional[float] = typer.Option(None, help="front-to-rear: time gap (1.5), s"),
+    seed: Optional[int] = typer.Option(None, help="repetition number (0)"),
+    ablation: Optional[str] = typer.Option(None, help=_ABLATION_HELP),
+    preset: Optional[str] = typer.Option(None, help="parameter preset (published)"),
+    config: Optional[Path] = typer.Option(None, help="TOML configuration file (as for simulate)"),
+    steps: Optional[int] = typer.Option(None, help=_STEPS_HELP),
+    out: Optional[Path] = typer.Option(None, help="video file, .mp4 or .gif (default: beside the trace file, or results/animate/<run>.mp4)"),
+    gif: bool = typer.Option(False, "--gif", help="write a GIF (Pillow) instead of an MP4"),
+    fps: float = typer.Option(5.0, help="frames (= steps) per second; 5 plays a 0.2 s-step run in real time"),
+    dpi: Optional[int] = typer.Option(None, help="pixels per inch of the 12.8 x 7.2 in frame (default: 100 MP4, 80 GIF)"),
+) -> None:
+    """A video of one run like the paper's supplementary movies: top-down view with the OV's predicted particles, the
+    planned ego trajectory and the evidence bar, beside speed, acceleration and steering-angle panels. MP4 through
+    imageio-ffmpeg; a GIF where ffmpeg is unavailable or with --gif."""
+    cli_scenarios.animate_target(target, variant=variant, speed=speed, gap=gap, seed=seed, ablation=ablation, preset=preset,
+                                 config=config, steps=steps, out=out, gif=gif, fps=fps, dpi=dpi)
 
 
 # ----------------------------------------------------------------------------- bench
