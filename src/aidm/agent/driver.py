@@ -108,11 +108,18 @@ def _build(params: DriverParams, road, norms, dt: float):
     def init_sd(num, steps):
         return jnp.broadcast_to(jnp.stack([num.planner.a_sd_init, num.planner.w_sd_init]), (steps, 2))
 
+    # Three compiled stages called in sequence from the host: XLA's compile time grows faster
+    # than linearly with module size (one fused module took ~4x the sum of its parts), and the
+    # extra dispatches cost microseconds against a step of tens of milliseconds.
     @jax.jit
-    def prepare(num, st, obs, key):
-        k_upd, k_pred, k_ov, k_ego, k_ext = jax.random.split(key, 5)
-        updated, diag = update(num, st.particles, obs, st.prev_action, k_upd)
+    def believe(num, st, obs, key):
+        updated, diag = update(num, st.particles, obs, st.prev_action, key)
         particles = jnp.where(st.t == 0, st.particles, updated)
+        return particles, diag["ess"]
+
+    @jax.jit
+    def foresee(num, st, particles, key):
+        k_pred, k_ov, k_ego = jax.random.split(key, 3)
         ego0 = particles[:, L.EGO].mean(axis=0)
         ov_pred = predict(num, particles[:, L.OV], k_pred)
         sd = planning_sds(num)
@@ -120,7 +127,11 @@ def _build(params: DriverParams, road, norms, dt: float):
         ego_noise = jax.random.normal(k_ego, (horizon, n, 5)) * sd[L.EGO]
         epistemic = epistemic_per_step(ov_pred, ov_obs, sd[L.OV], ego_noise, sd[L.EGO]).sum()
         ctx = {"ego0": ego0, "ego_noise": ego_noise, "ov_obs": ov_obs, "desired_speed": st.desired_speed, "epistemic": epistemic}
+        summary = {"belief_mean": particles.mean(axis=0), "belief_sd": particles.std(axis=0), "predicted_ov_xy": ov_pred[..., :2]}
+        return ctx, summary
 
+    @jax.jit
+    def extend(num, st, ctx, key):
         # Extension: the previous plan without its executed first action is already
         # pedal-feasible from the applied acceleration; score it once, then only the new last
         # action of each candidate (equal to scoring the whole policies, tested).
@@ -134,15 +145,16 @@ def _build(params: DriverParams, road, norms, dt: float):
             g, comps = efe(num, ctx, pragmatic.last_step(num, ctx, prefix_out, dec[:, 0, :]))
             return g, comps, dec
 
-        last, _, comp = cem_extend(num, k_ext, evaluate_last, jnp.zeros((1, 2)), init_sd(num, 1))
+        last, _, comp = cem_extend(num, key, evaluate_last, jnp.zeros((1, 2)), init_sd(num, 1))
         pol = jnp.concatenate([prefix, last], axis=0)
-        summary = {
-            "belief_mean": particles.mean(axis=0),
-            "belief_sd": particles.std(axis=0),
-            "predicted_ov_xy": ov_pred[..., :2],
-            "planned_ego": ego_rollout(num, dt, ego0, pol[None])[0],
-            "ess": diag["ess"],
-        }
+        return pol, comp, ego_rollout(num, dt, ctx["ego0"], pol[None])[0]
+
+    def prepare(num, st, obs, key):
+        k_upd, k_pred, k_ext = jax.random.split(key, 3)
+        particles, ess = believe(num, st, obs, k_upd)
+        ctx, summary = foresee(num, st, particles, k_pred)
+        pol, comp, planned = extend(num, st, ctx, k_ext)
+        summary = {**summary, "planned_ego": planned, "ess": ess}
         return particles, ctx, pol, comp, summary
 
     @jax.jit
