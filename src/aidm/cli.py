@@ -650,6 +650,7 @@ def bench(
     config: Optional[Path] = typer.Option(None, help="TOML configuration file (as for simulate)"),
     out: Path = typer.Option(Path("benchmarks/results.json"), help="JSON file to write"),
     compile_cache: bool = typer.Option(False, help="use the persistent compilation cache (compile_s then measures a load from disk)"),
+    profile: bool = typer.Option(False, "--profile", help="also time each stage of a step (belief update, prediction, preferences, CEM, epistemic)"),
 ) -> None:
     """Compile time and median wall time per driver step (extension and re-plan separately)."""
     if not compile_cache:
@@ -670,6 +671,16 @@ def bench(
     table.add_row("extension step", _ms(result["extend"], warm=True))
     table.add_row("re-plan step", _ms(result["replan"], warm=True))
     table.add_row("measured run", f"{result['run_wall_s']:.1f} s for {steps} steps")
+    if profile:
+        from aidm.agent.profiling import profile_step
+        from aidm.world.scenario import front_to_rear as _f2r
+
+        with Console(stderr=True).status("profiling the stages of one step"):
+            stages = profile_step(params, _f2r(speed, gap))
+        result["profile_s"] = stages
+        write_text_atomic(out, json.dumps(json_safe(result), indent=2) + "\n")
+        for name, value in stages.items():
+            table.add_row(f"stage: {name}", f"{value * 1e3:.1f} ms")
     Console().print(table)
     Console().print(f"wrote {out}")
 
