@@ -72,12 +72,12 @@ def profile_step(params: DriverParams, scenario, repeats: int = 7) -> dict[str, 
     }
     out["cem_extend_estimate"] = out["preferences_prefix"] + pl.iterations_extend * out["preferences_last_step_M"]
     out["cem_replan_estimate"] = pl.iterations_replan * out["preferences_full_M_policies"]
-    # The fused step functions of the driver itself.
+    # The driver's own compiled stages (update + prediction + extension; re-plan).
     drv = Driver(params, scenario.road, scenario.other_norms, dt)
     st = drv.init(obs, key)
     st = st._replace(t=jnp.asarray(1))
     prep = lambda: drv._prepare(drv.num, st, obs, key)  # noqa: E731
-    out["driver_prepare_fused"] = _median_time(lambda: prep(), repeats=repeats)
+    out["driver_prepare_update_predict_extend"] = _median_time(lambda: prep(), repeats=repeats)
     _, ctx2, _, _, _ = prep()
-    out["driver_replan_fused"] = _median_time(lambda: drv._replan(drv.num, st, ctx2, key), repeats=repeats)
+    out["driver_replan"] = _median_time(lambda: drv._replan(drv.num, st, ctx2, key), repeats=repeats)
     return out
