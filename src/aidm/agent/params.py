@@ -100,7 +100,7 @@ class PreferenceParams(StrictModel):
     g_collision: float = param(-10000.0, "-", "Paper Table 1", "g_C: collision at 10 m/s relative speed", lt=0)
     collision_box_factor: float = param(1.15, "-", "Code/SI", "inflation of the collision box", gt=0)
     collision_geometry: Literal["heading-aware", "aligned"] = param(
-        "heading-aware", "-", "our choice (spec §8.3.7: the aligned box is an approximation for non-aligned vehicles)",
+        "aligned", "-", "Code (aligned); the intersection scenario selects heading-aware (spec §8.3.7)",
         "'aligned': |dy| <= f d and |dx| <= f L (the code's form); 'heading-aware': the OV's extent rotated into the ego frame (identical for aligned or opposing vehicles)")
     severity_floor: float = param(0.2, "-", "SI Eq. 48, Code", "severity at zero relative speed", ge=0)
     severity_ref_speed: float = param(10.0, "m/s", "Paper, SI Eq. 48", "relative speed of severity 1", gt=0)

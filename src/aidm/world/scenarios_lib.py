@@ -240,7 +240,10 @@ def intersection(variant: str = "rs", speed: float = 15.5, *, n_steps: int = 50,
         other_script=script,
         other_norms=norms,
         onset_time=intersection_onset(variant),
-        driver_overrides={},
+        # Crossing traffic: the code's aligned conflict box cannot represent a vehicle at 90
+        # degrees (the released per-scenario reward code is not reported); use the OV's box
+        # rotated into the ego frame (docs/model_choices.md, "Collision geometry").
+        driver_overrides={"preferences": {"collision_geometry": "heading-aware"}},
         condition={"speed": speed},
     )
 
