@@ -331,8 +331,10 @@ def test_registry_build():
         L.build("roundabout")
     with pytest.raises(ValueError, match="variant"):
         L.lateral_incursion("gentle")
-    for sc in (L.lateral_incursion("shallow"), L.intersection("rs")):
-        assert sc.driver_overrides == {}  # the lateral scenarios use the default w_sd_model 0.4575
+    # The lateral scenarios use the default w_sd_model 0.4575; the intersection only selects the
+    # rotated conflict box for its crossing traffic.
+    assert L.lateral_incursion("shallow").driver_overrides == {}
+    assert L.intersection("rs").driver_overrides == {"preferences": {"collision_geometry": "heading-aware"}}
 
 
 # ------------------------------------------------------------------------------------------
