@@ -10,16 +10,10 @@ spec/targets/front_to_rear_baseline.csv, shipped here as aidm/data/targets/...).
 from __future__ import annotations
 
 import argparse
-import csv
-import multiprocessing as mp
-import os
 import time
 from pathlib import Path
 
-
-def _init_worker():
-    # One thread per worker so W workers do not fight over the cores.
-    os.environ["XLA_FLAGS"] = "--xla_cpu_multi_thread_eigen=false intra_op_parallelism_threads=1"
+from _common import parse_sets, run_pool, write_csv
 
 
 def _one(job):
@@ -56,33 +50,16 @@ def main():
     ap.add_argument("--set", action="append", default=[], help="dotted override, e.g. planner.elite_statistics=raw")
     args = ap.parse_args()
     speeds, gaps = (10, 15, 20, 25), (0.5, 1.0, 1.5, 2.0, 2.5, 3.0, 3.5)
-    overrides: dict = {}
-    for item in args.set:
-        path, value = item.split("=", 1)
-        try:
-            value = float(value) if "." in value or "e" in value.lower() else int(value)
-        except ValueError:
-            pass
-        node = overrides
-        *head, last = path.split(".")
-        for h in head:
-            node = node.setdefault(h, {})
-        node[last] = value
+    overrides = parse_sets(args.set)
     jobs = [(v, g, s, args.variant, args.preset, overrides) for g in gaps for v in speeds for s in range(args.seeds)]
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     t0 = time.time()
-    rows = []
-    with mp.get_context("spawn").Pool(args.workers, initializer=_init_worker) as pool:
-        for i, row in enumerate(pool.imap_unordered(_one, jobs)):
-            rows.append(row)
-            print(f"[{i + 1}/{len(jobs)}] {row['speed']} m/s {row['gap']} s seed {row['seed']}: {row.get('outcome')} brake {row.get('brake_onset')} delay {row.get('perception_delay')}/{row.get('detection_prediction')} replan {row.get('first_replan_after_onset')} ({row['wall_s']:.1f} s) elapsed {time.time() - t0:.0f} s", flush=True)
-    keys = sorted({k for r in rows for k in r})
+    rows = run_pool(_one, jobs, args.workers, lambda r: (
+        f"{r['speed']} m/s {r['gap']} s seed {r['seed']}: {r.get('outcome')} brake {r.get('brake_onset')} "
+        f"delay {r.get('perception_delay')}/{r.get('detection_prediction')} replan {r.get('first_replan_after_onset')}"))
     path = out / f"front_to_rear_runs_{args.variant}.csv"
-    with open(path, "w", newline="") as f:
-        w = csv.DictWriter(f, fieldnames=keys)
-        w.writeheader()
-        w.writerows(sorted(rows, key=lambda r: (r["gap"], -r["speed"], r["seed"])))
+    write_csv(sorted(rows, key=lambda r: (r["gap"], -r["speed"], r["seed"])), path)
     print(f"wrote {path}; total wall {time.time() - t0:.0f} s")
 
 

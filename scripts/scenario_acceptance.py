@@ -9,15 +9,10 @@ Writes results/acceptance_scenarios/<block>.csv, one row per run.
 from __future__ import annotations
 
 import argparse
-import csv
-import multiprocessing as mp
-import os
 import time
 from pathlib import Path
 
-
-def _init_worker():
-    os.environ["XLA_FLAGS"] = "--xla_cpu_multi_thread_eigen=false intra_op_parallelism_threads=1"
+from _common import parse_sets, run_pool, write_csv
 
 
 def _one(job):
@@ -60,14 +55,7 @@ def main():
     ap.add_argument("--out", default="results/acceptance_scenarios")
     ap.add_argument("--set", action="append", default=[])
     args = ap.parse_args()
-    overrides: dict = {}
-    for item in args.set:
-        path, value = item.split("=", 1)
-        node = overrides
-        *head, last = path.split(".")
-        for h in head:
-            node = node.setdefault(h, {})
-        node[last] = value
+    overrides = parse_sets(args.set)
     s = range(args.seeds)
     if args.block == "lateral":
         jobs = [("lateral-incursion", {"variant": v}, "full", r, overrides) for v in ("steep", "medium", "shallow") for r in s]
@@ -80,18 +68,11 @@ def main():
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     t0 = time.time()
-    rows = []
-    with mp.get_context("spawn").Pool(args.workers, initializer=_init_worker) as pool:
-        for i, row in enumerate(pool.imap_unordered(_one, jobs)):
-            rows.append(row)
-            print(f"[{i + 1}/{len(jobs)}] {row['scenario']} {row.get('kw_variant', '')} {row.get('kw_speed', '')} {row['variant']} r{row['repetition']}: "
-                  f"{row.get('outcome', '')} brake {row.get('brake_rt')} steer {row.get('steer_rt')} ({row['wall_s']:.1f} s) elapsed {time.time() - t0:.0f} s", flush=True)
-    keys = sorted({k for r in rows for k in r})
+    rows = run_pool(_one, jobs, args.workers, lambda r: (
+        f"{r['scenario']} {r.get('kw_variant', '')} {r.get('kw_speed', '')} {r['variant']} r{r['repetition']}: "
+        f"{r.get('outcome', '')} brake {r.get('brake_rt')} steer {r.get('steer_rt')}"))
     path = out / f"{args.block}.csv"
-    with open(path, "w", newline="") as f:
-        w = csv.DictWriter(f, fieldnames=keys)
-        w.writeheader()
-        w.writerows(rows)
+    write_csv(rows, path)
     print(f"wrote {path}; total wall {time.time() - t0:.0f} s")
 
 

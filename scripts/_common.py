@@ -1,0 +1,65 @@
+"""Helpers shared by the acceptance scripts in this folder."""
+
+from __future__ import annotations
+
+from typing import Any
+
+
+def parse_sets(items: list[str]) -> dict[str, Any]:
+    """Nested overrides from ``--set dotted.path=value`` items (ints, floats, else strings).
+
+    >>> parse_sets(["planner.n_policies=10", "planner.elite_statistics=raw", "accumulator.log10_rate=-5.8"])
+    {'planner': {'n_policies': 10, 'elite_statistics': 'raw'}, 'accumulator': {'log10_rate': -5.8}}
+    """
+    overrides: dict[str, Any] = {}
+    for item in items:
+        if "=" not in item:
+            raise SystemExit(f"error: --set {item!r}: expected dotted.path=value")
+        path, text = item.split("=", 1)
+        value: Any = text
+        for cast in (int, float):
+            try:
+                value = cast(text)
+                break
+            except ValueError:
+                continue
+        node = overrides
+        *head, last = path.split(".")
+        for key in head:
+            node = node.setdefault(key, {})
+        node[last] = value
+    return overrides
+
+
+def init_worker() -> None:
+    """Pin a worker process to one thread so W workers do not fight over the cores."""
+    import os
+
+    os.environ["XLA_FLAGS"] = "--xla_cpu_multi_thread_eigen=false intra_op_parallelism_threads=1"
+    os.environ["PJRT_NPROC"] = "1"
+
+
+def run_pool(fn, jobs: list, workers: int, describe) -> list[dict]:
+    """Run ``fn`` over ``jobs`` in ``workers`` spawned processes, printing ``describe(row)``
+    with progress; returns the rows in completion order."""
+    import multiprocessing as mp
+    import time
+
+    t0 = time.time()
+    rows = []
+    with mp.get_context("spawn").Pool(workers, initializer=init_worker) as pool:
+        for i, row in enumerate(pool.imap_unordered(fn, jobs)):
+            rows.append(row)
+            print(f"[{i + 1}/{len(jobs)}] {describe(row)} ({row['wall_s']:.1f} s) elapsed {time.time() - t0:.0f} s", flush=True)
+    return rows
+
+
+def write_csv(rows: list[dict], path) -> None:
+    """One row per run; the header is the union of the rows' keys."""
+    import csv
+
+    keys = sorted({k for r in rows for k in r})
+    with open(path, "w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=keys)
+        w.writeheader()
+        w.writerows(rows)
