@@ -39,9 +39,10 @@ def init_worker() -> None:
     os.environ["PJRT_NPROC"] = "1"
 
 
-def run_pool(fn, jobs: list, workers: int, describe) -> list[dict]:
+def run_pool(fn, jobs: list, workers: int, describe, on_row=None) -> list[dict]:
     """Run ``fn`` over ``jobs`` in ``workers`` spawned processes, printing ``describe(row)``
-    with progress; returns the rows in completion order."""
+    with progress and calling ``on_row(rows so far)`` after each (e.g. to checkpoint);
+    returns the rows in completion order."""
     import multiprocessing as mp
     import time
 
@@ -51,6 +52,8 @@ def run_pool(fn, jobs: list, workers: int, describe) -> list[dict]:
         for i, row in enumerate(pool.imap_unordered(fn, jobs)):
             rows.append(row)
             print(f"[{i + 1}/{len(jobs)}] {describe(row)} ({row['wall_s']:.1f} s) elapsed {time.time() - t0:.0f} s", flush=True)
+            if on_row is not None:
+                on_row(rows)
     return rows
 
 
@@ -58,8 +61,12 @@ def write_csv(rows: list[dict], path) -> None:
     """One row per run; the header is the union of the rows' keys."""
     import csv
 
+    import os
+
     keys = sorted({k for r in rows for k in r})
-    with open(path, "w", newline="") as f:
+    tmp = f"{path}.tmp"
+    with open(tmp, "w", newline="") as f:  # atomic: a killed script never leaves half a CSV
         w = csv.DictWriter(f, fieldnames=keys)
         w.writeheader()
         w.writerows(rows)
+    os.replace(tmp, path)

@@ -10,6 +10,7 @@ spec/targets/front_to_rear_baseline.csv, shipped here as aidm/data/targets/...).
 from __future__ import annotations
 
 import argparse
+import csv
 import time
 from pathlib import Path
 
@@ -51,16 +52,25 @@ def main():
     args = ap.parse_args()
     speeds, gaps = (10, 15, 20, 25), (0.5, 1.0, 1.5, 2.0, 2.5, 3.0, 3.5)
     overrides = parse_sets(args.set)
-    jobs = [(v, g, s, args.variant, args.preset, overrides) for g in gaps for v in speeds for s in range(args.seeds)]
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    t0 = time.time()
-    rows = run_pool(_one, jobs, args.workers, lambda r: (
-        f"{r['speed']} m/s {r['gap']} s seed {r['seed']}: {r.get('outcome')} brake {r.get('brake_onset')} "
-        f"delay {r.get('perception_delay')}/{r.get('detection_prediction')} replan {r.get('first_replan_after_onset')}"))
     path = out / f"front_to_rear_runs_{args.variant}.csv"
-    write_csv(sorted(rows, key=lambda r: (r["gap"], -r["speed"], r["seed"])), path)
-    print(f"wrote {path}; total wall {time.time() - t0:.0f} s")
+    # Resumable: rows already in the CSV (written after every finished run) are kept and skipped.
+    done = list(csv.DictReader(open(path))) if path.exists() else []
+    have = {(float(r["speed"]), float(r["gap"]), int(r["seed"])) for r in done}
+    jobs = [(v, g, s, args.variant, args.preset, overrides) for g in gaps for v in speeds for s in range(args.seeds)
+            if (float(v), float(g), s) not in have]
+    print(f"{len(have)} runs already in {path}; {len(jobs)} to run")
+    t0 = time.time()
+
+    def checkpoint(rows):
+        write_csv(sorted(done + rows, key=lambda r: (float(r["gap"]), -float(r["speed"]), int(r["seed"]))), path)
+
+    run_pool(_one, jobs, args.workers, lambda r: (
+        f"{r['speed']} m/s {r['gap']} s seed {r['seed']}: {r.get('outcome')} brake {r.get('brake_onset')} "
+        f"delay {r.get('perception_delay')}/{r.get('detection_prediction')} replan {r.get('first_replan_after_onset')}"),
+        on_row=checkpoint)
+    print(f"wrote {path}; total wall {time.time() - t0:.0f} s (this invocation, {len(jobs)} runs)")
 
 
 if __name__ == "__main__":

@@ -10,10 +10,10 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import aidm  # noqa: F401  (float64)
-from aidm.fastmath import atan, cummin
+from aidm.fastmath import atan, running_min_mean_sum
 
 _atan = jax.jit(atan)
-_cummin0 = jax.jit(lambda x: cummin(x, axis=0))
+_running0 = jax.jit(running_min_mean_sum)
 REL = 1e-15
 
 
@@ -68,24 +68,30 @@ def test_atan_matches_arctan_property(x):
         assert abs(a - b) <= REL * abs(b)
 
 
-@pytest.mark.parametrize("shape,axis", [((17,), 0), ((5, 9), 0), ((5, 9), 1), ((3, 8, 4), 1), ((3, 8, 4), 2), ((3, 8, 4), 0)])
-def test_cummin_equals_lax_cummin(shape, axis):
-    rng = np.random.default_rng(sum(shape) + axis)
+def _running_min_reference(x, start):
+    run = np.minimum(np.minimum.accumulate(x, axis=1), start[:, None, :])
+    return run.mean(-1).sum(-1), run[:, -1, :]
+
+
+@pytest.mark.parametrize("shape", [(1, 1, 1), (3, 30, 75), (100, 1, 75), (7, 29, 5)])
+def test_running_min_mean_sum_equals_numpy(shape):
+    rng = np.random.default_rng(sum(shape))
     x = rng.normal(size=shape) * 1e4
-    x[rng.random(shape) < 0.1] = -np.inf
-    x[rng.random(shape) < 0.1] = np.inf
     x[rng.random(shape) < 0.2] = 0.0  # ties
-    x = jnp.asarray(x)
-    got = np.asarray(jax.jit(cummin, static_argnums=1)(x, axis))
-    want = np.asarray(jax.lax.cummin(x, axis=axis))
-    assert np.array_equal(got, want)
+    start = np.minimum(rng.normal(size=(shape[0], shape[2])) * 1e4, 0.0)
+    got_sum, got_last = jax.jit(running_min_mean_sum)(jnp.asarray(x), jnp.asarray(start))
+    want_sum, want_last = _running_min_reference(x, start)
+    np.testing.assert_allclose(np.asarray(got_sum), want_sum, rtol=1e-13, atol=1e-9)
+    assert np.array_equal(np.asarray(got_last), want_last)
 
 
 @settings(deadline=None, max_examples=100)
 @given(st.lists(st.floats(min_value=-1e6, max_value=1e6, allow_nan=False, allow_subnormal=False), min_size=24, max_size=24))
-def test_cummin_property(values):
-    # Fixed length: one compilation (hypothesis varies values, not shapes).
-    x = jnp.asarray(np.asarray(values, dtype=np.float64))
-    got = np.asarray(_cummin0(x))
-    assert np.array_equal(got, np.asarray(jax.lax.cummin(x, axis=0)))
-    assert np.array_equal(got, np.minimum.accumulate(np.asarray(values, dtype=np.float64)))
+def test_running_min_property(values):
+    # Fixed shape (2, 4, 3): one compilation (hypothesis varies values, not shapes).
+    x = np.asarray(values, dtype=np.float64).reshape(2, 4, 3)
+    got_sum, got_last = _running0(jnp.asarray(x), jnp.zeros((2, 3)))
+    want_sum, want_last = _running_min_reference(x, np.zeros((2, 3)))
+    np.testing.assert_allclose(np.asarray(got_sum), want_sum, rtol=1e-12, atol=1e-9)
+    assert np.array_equal(np.asarray(got_last), want_last)
+    assert np.all(np.asarray(got_last) <= 0.0)

@@ -34,7 +34,8 @@ from aidm.agent.pedals import pedal_step, project
 from aidm.agent.perception import planning_sds
 from aidm.agent.planner import make_cem
 from aidm.agent.prediction import make_predict, make_transition
-from aidm.agent.preferences import COMPONENTS, ego_rollout, make_pragmatic
+from aidm.agent.preferences import COMPONENTS, ego_rollout, make_pragmatic, shared_terms
+from aidm.fastmath import REFERENCE_PATHS
 
 
 class DriverState(NamedTuple):
@@ -86,7 +87,7 @@ def _build(params: DriverParams, road, norms, dt: float):
     pl, pr, pe, be = params.planner, params.preferences, params.perception, params.belief
     n, horizon = be.n_particles, params.prediction.horizon
     p_n = make_normative_probability(norms)
-    transition = make_transition(p_n, params.prediction.n_norm, params.prediction.norm_horizon, dt)
+    transition = make_transition(p_n, params.prediction.n_norm, params.prediction.norm_horizon, dt, params.prediction.norm_projection)
     predict = make_predict(transition, horizon)
     update = make_update(transition, dt, n, pe.looming, be.bandwidth_rule, pe.subthreshold_ddphi_mode)
     pragmatic = make_pragmatic(
@@ -126,7 +127,8 @@ def _build(params: DriverParams, road, norms, dt: float):
         ov_obs = ov_pred + jax.random.normal(k_ov, ov_pred.shape) * sd[L.OV]
         ego_noise = jax.random.normal(k_ego, (horizon, n, 5)) * sd[L.EGO]
         epistemic = epistemic_per_step(ov_pred, ov_obs, sd[L.OV], ego_noise, sd[L.EGO]).sum()
-        ctx = {"ego0": ego0, "ego_noise": ego_noise, "ov_obs": ov_obs, "desired_speed": st.desired_speed, "epistemic": epistemic}
+        ctx = {"ego0": ego0, "ego_noise": ego_noise, "ov_obs": ov_obs, "desired_speed": st.desired_speed, "epistemic": epistemic,
+               "shared": shared_terms(ov_obs, ego_noise)}
         summary = {"belief_mean": particles.mean(axis=0), "belief_sd": particles.std(axis=0), "predicted_ov_xy": ov_pred[..., :2]}
         return ctx, summary
 
@@ -142,7 +144,11 @@ def _build(params: DriverParams, road, norms, dt: float):
         def evaluate_last(raw):
             a, _ = project(num, pedals_on, hold, raw[..., 0], a_end, count_end)
             dec = jnp.stack([a, raw[..., 1]], axis=-1)
-            g, comps = efe(num, ctx, pragmatic.last_step(num, ctx, prefix_out, dec[:, 0, :]))
+            if REFERENCE_PATHS:  # score the whole policies (what the prefix shortcut equals)
+                full = jnp.concatenate([jnp.broadcast_to(prefix, (dec.shape[0],) + prefix.shape), dec], axis=1)
+                g, comps = efe(num, ctx, pragmatic(num, ctx, full))
+            else:
+                g, comps = efe(num, ctx, pragmatic.last_step(num, ctx, prefix_out, dec[:, 0, :]))
             return g, comps, dec
 
         last, _, comp = cem_extend(num, key, evaluate_last, jnp.zeros((1, 2)), init_sd(num, 1))

@@ -61,6 +61,9 @@ class PredictionParams(StrictModel):
     horizon: int = param(30, "steps", "Paper Table 1", "prediction/planning horizon H", ge=1)
     n_norm: int = param(32, "-", "SI §2.1, Code (N_norm)", "tournament candidates per particle per step M_n", ge=1)
     norm_horizon: int = param(20, "steps", "Paper Table 1", "held-control projection horizon H_n", ge=1)
+    norm_projection: Literal["held-controls", "held-steering-angle"] = param(
+        "held-controls", "-", "spec/model.md §6.2 (held-controls); our alternative (NOT FOUND in the released code)",
+        "what the H_n projection holds: the candidate's (a, omega), or its a and steering angle (omega = 0 after the first step)")
     marginal_level: float = param(1e-3, "-", "Code (weigh_particles)", "normative probability in a marginal band", gt=0, le=1)
     violation_factor: float = param(1e-2, "-", "Code (full_violation_factor)", "gross violation level = marginal_level x this", gt=0, le=1)
 

@@ -23,8 +23,15 @@ def _advance(num, dt, state5, ctrl):
     return bicycle_step(state5, ctrl, dt, v.lf, v.lr, v.a_max, v.w_max, v.delta_max, v.v_max)
 
 
-def make_transition(p_n, n_norm: int, norm_horizon: int, dt: float):
-    """Build ``transition(num, ov (..., 7), key, scale) -> ov' (..., 7)``."""
+def make_transition(p_n, n_norm: int, norm_horizon: int, dt: float, projection: str = "held-controls"):
+    """Build ``transition(num, ov (..., 7), key, scale) -> ov' (..., 7)``.
+
+    ``projection`` is what the H_n-step compliance projection holds after the candidate's
+    first step: ``"held-controls"`` keeps its (a, omega) (spec §6.2), ``"held-steering-angle"``
+    keeps a and the steering angle reached (omega = 0), see docs/model_choices.md.
+    """
+    if projection not in ("held-controls", "held-steering-angle"):
+        raise ValueError(f"unknown norm projection {projection!r}")
 
     def with_controls(num, state5, next5, a_eff):
         w_eff = (next5[..., 3] - state5[..., 3]) / dt
@@ -43,8 +50,10 @@ def make_transition(p_n, n_norm: int, norm_horizon: int, dt: float):
         if n_norm == 1:
             return cand[..., 0, :]
 
+        held = ctrl if projection == "held-controls" else ctrl.at[..., 1].set(0.0)
+
         def hold(_, s5):
-            return _advance(num, dt, s5, ctrl)[0]
+            return _advance(num, dt, s5, held)[0]
 
         projected = jax.lax.fori_loop(0, norm_horizon - 1, hold, nxt5, unroll=True)
         w_now = p_n(num, ov)[..., None]

@@ -25,7 +25,7 @@ import jax
 import jax.numpy as jnp
 
 from aidm.agent.perception import looming
-from aidm.fastmath import cummin
+from aidm.fastmath import REFERENCE_PATHS, running_min_mean_sum
 from aidm.world.vehicle import bicycle_step, lateral_acceleration
 
 COMPONENTS = ("speed", "effort", "steering", "lateral", "heading", "gaze", "collision_safety", "epistemic")
@@ -61,6 +61,19 @@ def lane_cost(num, road, y):
     return jnp.where(opposing, pr.g_lane_change, in_lane), nearest, dn > x0
 
 
+def shared_terms(ov_obs, ego_noise):
+    """Policy-independent per-(step, particle) terms of the conflict and speed components.
+
+    ov_obs (T, N, 7) and ego_noise (T, N, 5) are the step's shared observation draws. Returns a
+    dict of cos/sin of the OV's observed heading and of the ego heading noise (T, N), and the
+    mean and mean square of the ego speed noise over the particles (T,).
+    """
+    v_noise = ego_noise[..., 4]
+    return {"cos_ov": jnp.cos(ov_obs[..., 2]), "sin_ov": jnp.sin(ov_obs[..., 2]),
+            "cos_noise": jnp.cos(ego_noise[..., 2]), "sin_noise": jnp.sin(ego_noise[..., 2]),
+            "v_noise_mean": v_noise.mean(-1), "v_noise_sq_mean": (v_noise * v_noise).mean(-1)}
+
+
 def make_pragmatic(dt: float, road, one_sided: bool,
                    effort_total: bool, bookkeeping: bool, heading_penalty: bool, running_min: bool,
                    severity_form: str, aborted_min_steps: int, linger_free_steps: int,
@@ -94,20 +107,27 @@ def make_pragmatic(dt: float, road, one_sided: bool,
         (count, lane_before), cost = jax.lax.scan(body, (count, lane_before), (straddle.T, lane.T), unroll=5)
         return cost.T, count, lane_before
 
-    def segment(num, desired_speed, noise, o, ego, actions, carry):
+    def segment(num, desired_speed, noise, o, shared, ego, actions, carry):
         """Component sums over a segment of T consecutive steps.
 
         ego (M, T, 5) states after each action, actions (M, T, 2), noise (T, N, 5) and o
-        (T, N, 7) the shared observation draws of those steps, carry from ``initial_carry``
-        or a previous segment. Returns ((M, 7) sums, carry).
+        (T, N, 7) the shared observation draws of those steps, ``shared`` their
+        policy-independent terms (``shared_terms``), carry from ``initial_carry`` or a previous
+        segment. Returns ((M, 7) sums, carry).
         """
         pr, vp = num.preferences, num.vehicle
         cm_in, count_in, lane_in = carry
         a, w = actions[..., 0], actions[..., 1]
 
-        v_obs = ego[..., None, 4] + noise[None, ..., 4]  # (M, T, N)
-        speed = -0.5 * ((v_obs - desired_speed) / pr.speed_sd) ** 2
-        speed = speed.mean(-1).sum(-1)
+        # Speed term averaged over the particles' noise draws n: mean_N (v + n - v_d)^2 =
+        # (v - v_d)^2 + 2 (v - v_d) mean(n) + mean(n^2), exact, so no (M, T, N) work.
+        if REFERENCE_PATHS:
+            v_obs = ego[..., None, 4] + noise[None, ..., 4]  # (M, T, N)
+            speed = (-0.5 * ((v_obs - desired_speed) / pr.speed_sd) ** 2).mean(-1).sum(-1)
+        else:
+            dv = ego[..., 4] - desired_speed  # (M, T)
+            sq = dv * dv + 2.0 * dv * shared["v_noise_mean"] + shared["v_noise_sq_mean"]
+            speed = (-0.5 * sq / pr.speed_sd**2).sum(-1)
 
         a_long = jnp.where(a > 0, pr.positive_accel_factor * a, a)
         if effort_total:
@@ -137,14 +157,18 @@ def make_pragmatic(dt: float, road, one_sided: bool,
         # Conflict terms per (policy, step, particle) on sampled observations. Trigonometry is
         # taken per (policy, step) and per (step, particle) and combined by the angle-sum
         # identities (exact), so the (M, T, N) work is arithmetic plus one arctan.
-        c_p, s_p = jnp.cos(ego[..., 2])[..., None], jnp.sin(ego[..., 2])[..., None]  # (M, T, 1)
-        c_n, s_n = jnp.cos(noise[..., 2]), jnp.sin(noise[..., 2])  # (T, N)
-        cos_e = c_p * c_n - s_p * s_n
-        sin_e = s_p * c_n + c_p * s_n
+        if REFERENCE_PATHS:
+            th_e = ego[..., 2, None] + noise[..., 2]
+            cos_e, sin_e = jnp.cos(th_e), jnp.sin(th_e)
+        else:
+            c_p, s_p = jnp.cos(ego[..., 2])[..., None], jnp.sin(ego[..., 2])[..., None]  # (M, T, 1)
+            c_n, s_n = shared["cos_noise"], shared["sin_noise"]  # (T, N)
+            cos_e = c_p * c_n - s_p * s_n
+            sin_e = s_p * c_n + c_p * s_n
         ex = ego[..., 0, None] + noise[..., 0]
         ey = ego[..., 1, None] + noise[..., 1]
         ev = ego[..., 4, None] + noise[..., 4]
-        cos_o, sin_o = jnp.cos(o[..., 2]), jnp.sin(o[..., 2])
+        cos_o, sin_o = shared["cos_ov"], shared["sin_ov"]
         dx, dy = o[..., 0] - ex, o[..., 1] - ey
         lon = dx * cos_e + dy * sin_e
         lat = dy * cos_e - dx * sin_e
@@ -179,8 +203,9 @@ def make_pragmatic(dt: float, road, one_sided: bool,
         f_coll = jnp.where(collide, pr.g_collision * sev, jnp.where(in_path, tau_term, 0.0))
         cm_out = cm_in
         if running_min:
-            f_coll = jnp.minimum(cummin(f_coll, axis=1), cm_in[:, None, :])
-            cm_out = f_coll[:, -1, :]
+            coll_sum, cm_out = running_min_mean_sum(f_coll, cm_in)
+        else:
+            coll_sum = f_coll.mean(-1).sum(-1)
 
         brake_ok = (lon >= length) & (jnp.abs(lat) <= box * d) & (rel > 0)
         a_test = jnp.minimum(o[..., 5], pr.a_ov_min)
@@ -191,17 +216,22 @@ def make_pragmatic(dt: float, road, one_sided: bool,
         room = jnp.maximum(d_react - box * length, 0.0)
         unsafe = jnp.maximum(v_react, 0.0) ** 2 > 2 * pr.ego_max_brake * room
         safety = jnp.where(brake_ok & unsafe, pr.safety_factor * pr.g_collision * sev, 0.0)
-        coll_safety = (f_coll + safety).mean(-1).sum(-1)
+        coll_safety = coll_sum + safety.mean(-1).sum(-1)
 
         gaze = jnp.zeros_like(speed)
         sums = jnp.stack([speed, effort, steering, lateral, heading, gaze, coll_safety], axis=-1)
         return sums, (cm_out, count, lane_before)
 
+    def shared_of(ctx):
+        # Computed once per time step when the caller put them in ctx (the driver does);
+        # otherwise here, inside whatever is being compiled.
+        return ctx["shared"] if "shared" in ctx else shared_terms(ctx["ov_obs"], ctx["ego_noise"])
+
     def pragmatic(num, ctx, policies):
         """(M, 7) components of full (M, H, 2) policies."""
         ego = ego_rollout(num, dt, ctx["ego0"], policies)
         carry = initial_carry(num, ctx["ego0"][1], policies.shape[0], ctx["ov_obs"].shape[1])
-        sums, _ = segment(num, ctx["desired_speed"], ctx["ego_noise"], ctx["ov_obs"], ego, policies, carry)
+        sums, _ = segment(num, ctx["desired_speed"], ctx["ego_noise"], ctx["ov_obs"], shared_of(ctx), ego, policies, carry)
         return sums
 
     def prefix(num, ctx, actions):
@@ -209,7 +239,8 @@ def make_pragmatic(dt: float, road, one_sided: bool,
         pols = actions[None]
         ego = ego_rollout(num, dt, ctx["ego0"], pols)
         carry = initial_carry(num, ctx["ego0"][1], 1, ctx["ov_obs"].shape[1])
-        sums, carry = segment(num, ctx["desired_speed"], ctx["ego_noise"][:-1], ctx["ov_obs"][:-1], ego, pols, carry)
+        sh = jax.tree_util.tree_map(lambda x: x[:-1], shared_of(ctx))
+        sums, carry = segment(num, ctx["desired_speed"], ctx["ego_noise"][:-1], ctx["ov_obs"][:-1], sh, ego, pols, carry)
         return sums[0], carry, ego[0, -1]
 
     def last_step(num, ctx, prefix_out, last):
@@ -219,7 +250,8 @@ def make_pragmatic(dt: float, road, one_sided: bool,
         pols = last[:, None, :]
         ego = ego_rollout(num, dt, ego_end, pols)
         carry = (jnp.broadcast_to(cm, (m,) + cm.shape[1:]), jnp.broadcast_to(count, (m,)), jnp.broadcast_to(lane_before, (m,)))
-        sums, _ = segment(num, ctx["desired_speed"], ctx["ego_noise"][-1:], ctx["ov_obs"][-1:], ego, pols, carry)
+        sh = jax.tree_util.tree_map(lambda x: x[-1:], shared_of(ctx))
+        sums, _ = segment(num, ctx["desired_speed"], ctx["ego_noise"][-1:], ctx["ov_obs"][-1:], sh, ego, pols, carry)
         return sums + sums0[None, :]
 
     pragmatic.prefix = prefix

@@ -23,7 +23,7 @@ from aidm.agent.norms import make_normative_probability
 from aidm.agent.params import DriverParams
 from aidm.agent.perception import planning_sds
 from aidm.agent.prediction import make_predict, make_transition
-from aidm.agent.preferences import make_pragmatic
+from aidm.agent.preferences import shared_terms, make_pragmatic
 
 
 def _median_time(fn, *args, repeats: int = 7) -> float:
@@ -42,7 +42,7 @@ def profile_step(params: DriverParams, scenario, repeats: int = 7) -> dict[str, 
     pp, pr, pl = params.prediction, params.preferences, params.planner
     dt, n, h = scenario.dt, params.belief.n_particles, pp.horizon
     p_n = make_normative_probability(scenario.other_norms)
-    transition = make_transition(p_n, pp.n_norm, pp.norm_horizon, dt)
+    transition = make_transition(p_n, pp.n_norm, pp.norm_horizon, dt, pp.norm_projection)
     predict = jax.jit(make_predict(transition, h))
     update = jax.jit(make_update(transition, dt, n, params.perception.looming, params.belief.bandwidth_rule, params.perception.subthreshold_ddphi_mode))
     prag = make_pragmatic(dt, scenario.road, pr.inverse_tau_one_sided, pr.effort_total_acceleration, pr.lane_change_bookkeeping,
@@ -56,6 +56,7 @@ def profile_step(params: DriverParams, scenario, repeats: int = 7) -> dict[str, 
     sd = planning_sds(num)
     ctx = {"ego0": obs[:5], "ego_noise": jax.random.normal(key, (h, n, 5)) * sd[L.EGO], "ov_obs": ov_pred,
            "desired_speed": obs[4], "epistemic": 0.0}
+    ctx["shared"] = shared_terms(ctx["ov_obs"], ctx["ego_noise"])
     policies = jax.random.normal(key, (pl.n_policies, h, 2)) * jnp.array([2.0, 0.05])
     full = jax.jit(lambda num, ctx, p: prag(num, ctx, p))
     prefix = jax.jit(lambda num, ctx, p: prag.prefix(num, ctx, p))

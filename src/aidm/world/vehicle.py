@@ -20,6 +20,7 @@ import math
 import jax.numpy as jnp
 
 from aidm._model import StrictModel, param
+from aidm.fastmath import REFERENCE_PATHS
 
 
 class VehicleParams(StrictModel):
@@ -54,8 +55,14 @@ def bicycle_step(state, control, dt, lf, lr, a_max, w_max, delta_max, v_max):
     v1 = jnp.clip(v + a_eff * dt, 0.0, v_max)
     a_eff = (v1 - v) / dt
     de1 = jnp.clip(de + w * dt, -delta_max, delta_max)
-    # beta = atan(ratio tan delta): use sin/cos of beta algebraically (exact) instead of atan.
     ratio = lr / (lf + lr)
+    if REFERENCE_PATHS:  # the plain formulas the algebraic form below replaces (equal to rounding)
+        b0, b1 = jnp.arctan(ratio * jnp.tan(de)), jnp.arctan(ratio * jnp.tan(de1))
+        th1 = th + 0.5 * dt * (v * jnp.sin(b0) + v1 * jnp.sin(b1)) / lr
+        x1 = x + 0.5 * dt * (v * jnp.cos(th + b0) + v1 * jnp.cos(th1 + b1))
+        y1 = y + 0.5 * dt * (v * jnp.sin(th + b0) + v1 * jnp.sin(th1 + b1))
+        return jnp.stack([x1, y1, th1, de1, v1], axis=-1), a_eff
+    # beta = atan(ratio tan delta): use sin/cos of beta algebraically (exact) instead of atan.
     u0 = ratio * jnp.tan(de)
     u1 = ratio * jnp.tan(de1)
     r0 = 1.0 / jnp.sqrt(1.0 + u0 * u0)

@@ -1,0 +1,114 @@
+"""The hot-path rewrites (issue 5) equal the plain formulas they replaced, and the norm
+projection choice (``prediction.norm_projection``) does what docs/model_choices.md says.
+
+``AIDM_REFERENCE_PATHS`` is read at import; the modules look the flag up when a function is
+traced, so these tests flip it per call with monkeypatch and trace un-jitted functions.
+"""
+
+from __future__ import annotations
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import aidm.agent.preferences as prefs
+import aidm.fastmath as fm
+import aidm.world.vehicle as veh
+from aidm.agent.bundle import numeric
+from aidm.agent.norms import make_normative_probability
+from aidm.agent.prediction import make_predict, make_transition
+from aidm.agent.presets import resolve
+from aidm.world.scenarios_lib import build
+
+from conftest import make_ctx
+
+
+def _both(monkeypatch, module, fn):
+    monkeypatch.setattr(module, "REFERENCE_PATHS", False)
+    fast = np.asarray(fn())
+    monkeypatch.setattr(module, "REFERENCE_PATHS", True)
+    ref = np.asarray(fn())
+    monkeypatch.setattr(module, "REFERENCE_PATHS", False)
+    return fast, ref
+
+
+def test_atan_and_running_min_equal_the_library_versions(monkeypatch):
+    x = jnp.asarray(np.random.default_rng(0).normal(0, 5, (40, 30)))
+    fast, ref = _both(monkeypatch, fm, lambda: fm.atan(x))
+    np.testing.assert_allclose(fast, ref, rtol=1e-15, atol=0)
+    start = jnp.minimum(x[:, 0] * 0.5, 0.0)
+    x3 = jnp.stack([x, x * 0.5, -x], axis=-1)  # (40, 30, 3)
+    fast, ref = _both(monkeypatch, fm, lambda: jnp.concatenate(
+        [fm.running_min_mean_sum(x3, jnp.stack([start] * 3, -1))[0], fm.running_min_mean_sum(x3, jnp.stack([start] * 3, -1))[1].ravel()]))
+    np.testing.assert_allclose(fast, ref, rtol=1e-13, atol=1e-12)
+
+
+def test_bicycle_algebraic_trig_equals_atan_formula(monkeypatch):
+    rng = np.random.default_rng(1)
+    n = 500
+    state = jnp.asarray(np.stack([rng.normal(0, 50, n), rng.normal(0, 5, n), rng.uniform(-3.1, 3.1, n),
+                                  rng.uniform(-0.7, 0.7, n), rng.uniform(0, 30, n)], -1))
+    ctrl = jnp.asarray(np.stack([rng.normal(0, 4, n), rng.normal(0, 0.5, n)], -1))
+    vp = veh.VehicleParams()
+
+    def step():
+        s, a = veh.bicycle_step(state, ctrl, 0.2, vp.lf, vp.lr, vp.a_max, vp.w_max, vp.delta_max, vp.v_max)
+        return jnp.concatenate([s, a[:, None]], -1)
+
+    fast, ref = _both(monkeypatch, veh, step)
+    np.testing.assert_allclose(fast, ref, rtol=1e-12, atol=1e-12)
+
+
+def test_pragmatic_shortcuts_equal_plain_formulas(monkeypatch, published, f2r):
+    """Speed term from noise moments, angle-sum headings and shared trig vs the direct forms."""
+    rng = np.random.default_rng(2)
+    h, n, m = 30, 75, 40
+    num = numeric(published)
+    ov = np.zeros((h, n, 7))
+    ov[..., 0] = 25 + rng.normal(0, 3, (h, n))
+    ov[..., 1] = rng.normal(0, 0.8, (h, n))
+    ov[..., 2] = rng.normal(0, 0.05, (h, n))
+    ov[..., 4] = 12 + rng.normal(0, 2, (h, n))
+    ov[..., 5] = rng.normal(-3, 2, (h, n))
+    noise = rng.normal(0, 1, (h, n, 5)) * np.array([0.3, 1e-3, 1e-2, 1e-3, 0.4])
+    ctx = make_ctx([0.0, 0.0, 0.0, 0.0, 15.0], ov, noise, 15.0)
+    pols = jnp.asarray(rng.normal(0, 1, (m, h, 2)) * np.array([3.0, 0.05]))
+    pragmatic = prefs.make_pragmatic(0.2, f2r.road, True, True, True, True, True, "code", 2, 9, "aligned")
+    fast, ref = _both(monkeypatch, prefs, lambda: pragmatic(num, ctx, pols))
+    np.testing.assert_allclose(fast, ref, rtol=1e-10, atol=1e-9)
+    with_shared = np.asarray(pragmatic(num, {**ctx, "shared": prefs.shared_terms(ctx["ov_obs"], ctx["ego_noise"])}, pols))
+    np.testing.assert_allclose(with_shared, fast, rtol=1e-13, atol=1e-10)
+
+
+# ----------------------------------------------------------------------------------------------
+# Norm projection (docs/model_choices.md, "Tournament projection")
+# ----------------------------------------------------------------------------------------------
+
+
+def _predict_benign(projection, n_norm=32, particles=1000):
+    sc = build("benign")
+    num = numeric(resolve("published", "full"))
+    p_n = make_normative_probability(sc.other_norms)
+    o = sc.other
+    ov = jnp.tile(jnp.array([o.x, o.y, o.theta, o.delta, o.v, 0.0, 0.0]), (particles, 1))
+    pred = jax.jit(make_predict(make_transition(p_n, n_norm, 20, sc.dt, projection), 30))
+    return np.asarray(pred(num, ov, jax.random.key(0)))
+
+
+def test_held_steering_angle_projection_keeps_oncoming_predictions_in_lane():
+    held_ctrl = _predict_benign("held-controls")
+    held_angle = _predict_benign("held-steering-angle")
+    out = {k: np.mean(np.abs(t[9, :, 1] - 3.65) > 0.965) for k, t in (("ctrl", held_ctrl), ("angle", held_angle))}
+    # measured (1000 particles, key 0): ~0.85 vs ~0.13 of the particles outside the normal band after 2 s
+    assert out["angle"] < 0.3 < 0.7 < out["ctrl"]
+
+
+def test_projection_choice_is_inert_without_norm_conditioning():
+    np.testing.assert_array_equal(_predict_benign("held-controls", n_norm=1, particles=200),
+                                  _predict_benign("held-steering-angle", n_norm=1, particles=200))
+
+
+def test_unknown_projection_is_refused():
+    with pytest.raises(ValueError, match="norm projection"):
+        make_transition(make_normative_probability(()), 32, 20, 0.2, "held-nothing")
