@@ -5,6 +5,13 @@ warm-up (compile) run, takes the median wall time of extension steps and of re-p
 and compares them with ``benchmarks/reference.json`` (recorded on the CI machine class:
 2 cores). Exit 1 when either median exceeds ``factor`` x the reference.
 
+Machines of one class are not equally fast from day to day (the same commit measured an
+extension step of 61 ms on 2026-12-13 and 117 ms on 2026-12-15 on this project's 2-core
+machine). So the check also times a fixed calibration workload (a compiled JAX scan of
+bicycle-like updates, the same kind of work as the driver's tournament) and compares the
+step times *relative to it*: the guard fails on code that got slower, not on a slower day.
+Both the raw and the calibrated ratios are printed.
+
     python benchmarks/ci_check.py [--steps 12] [--factor 2.0] [--record]
 """
 
@@ -20,6 +27,42 @@ from pathlib import Path
 import numpy as np
 
 REFERENCE = Path(__file__).resolve().parent / "reference.json"
+
+
+def calibration_s(repeats: int = 31) -> float:
+    """Median wall time [s] of a fixed compiled workload: 20 steps of a bicycle-like update of
+    2 400 states (trig, multiply-add), repeated; independent of aidm's code."""
+    import jax
+    import jax.numpy as jnp
+
+    jax.config.update("jax_enable_x64", True)
+
+    @jax.jit
+    def work(x):
+        def step(s, _):
+            px, py, th, v = s
+            px = px + v * jnp.cos(th) * 0.2
+            py = py + v * jnp.sin(th) * 0.2
+            th = th + v * jnp.tan(0.01 + 1e-3 * jnp.sin(px)) * 0.07
+            v = jnp.clip(v + 0.1 * jnp.cos(py), 0.0, 40.0)
+            return (px, py, th, v), None
+
+        out, _ = jax.lax.scan(step, x, None, length=20)
+        return sum(o.sum() for o in out)
+
+    x = tuple(jnp.linspace(0.0, 1.0, 75 * 32) + k for k in range(4))
+    reps = [jnp.stack(x) * (1 + 1e-3 * r) for r in range(8)]
+
+    def batch():
+        return sum(work(tuple(r[i] for i in range(4))) for r in reps).block_until_ready()
+
+    batch()  # compile
+    times = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        batch()
+        times.append(time.perf_counter() - t0)
+    return float(np.median(times))
 
 
 def measure(steps: int) -> dict:
@@ -40,6 +83,7 @@ def measure(steps: int) -> dict:
         "n_replan": len(tr.timing["replan"]),
         "first_run_s": compile_s,
         "steps": steps,
+        "calibration_s": calibration_s(),
         "machine": platform.platform(),
     }
 
@@ -58,9 +102,19 @@ def main(argv=None) -> int:
         return 0
     ref = json.loads(REFERENCE.read_text())
     failures = []
+    # Machine speed today relative to the day the reference was recorded (1 without a record).
+    speed = m["calibration_s"] / ref["calibration_s"] if ref.get("calibration_s") else 1.0
+    print(f"calibration: {m['calibration_s'] * 1e3:.2f} ms now, "
+          f"{ref.get('calibration_s', float('nan')) * 1e3:.2f} ms recorded (machine factor {speed:.2f})")
     for key in ("extend_median_s", "replan_median_s"):
-        if ref.get(key) and m.get(key) and m[key] > args.factor * ref[key]:
-            failures.append(f"{key}: {m[key]:.3f} s > {args.factor} x recorded {ref[key]:.3f} s")
+        if not (ref.get(key) and m.get(key)):
+            continue
+        raw = m[key] / ref[key]
+        calibrated = raw / speed
+        print(f"{key}: {m[key]:.3f} s, {raw:.2f} x recorded raw, {calibrated:.2f} x calibrated")
+        if calibrated > args.factor:
+            failures.append(f"{key}: {m[key]:.3f} s is {calibrated:.2f} x the recorded "
+                            f"{ref[key]:.3f} s after calibration (limit {args.factor})")
     for f in failures:
         print("SLOWER:", f, file=sys.stderr)
     return 1 if failures else 0

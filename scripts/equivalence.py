@@ -72,13 +72,23 @@ def compare(out: Path, rtol: float) -> int:
         rel = float(np.max(np.abs(states_a - states_b) / scale))
         same_replan = bool(np.array_equal(a["replanned"], b["replanned"]))
         same_outcome = bool(a["collided"].any() == b["collided"].any() and a["departed"].any() == b["departed"].any())
+        per_step = (np.abs(states_a - states_b) / scale).max(axis=1)
+        diverged = np.flatnonzero(per_step > rtol)
+        first_div = int(diverged[0]) if diverged.size else None  # first step whose state differs by > rtol
+        brake = [np.flatnonzero(x["action"][:, 0] < -1.0) for x in (a, b)]  # first commanded a < -1 m/s^2
+        same_brake = bool(np.array_equal(brake[0][:1], brake[1][:1]))
         ok = rel <= rtol and same_replan and same_outcome
         bad += not ok
-        rows.append({"case": c, "max_rel_state_diff": rel, "replan_steps_identical": same_replan,
-                     "outcome_identical": same_outcome, "ok": ok})
-        print(f"{c:40s} max rel {rel:.2e}  re-plans same {same_replan}  outcome same {same_outcome}")
+        rows.append({"case": c, "max_rel_state_diff": rel, "first_step_beyond_rtol": first_div,
+                     "replan_steps_identical": same_replan, "outcome_identical": same_outcome,
+                     "brake_step_identical": same_brake, "ok": ok})
+        print(f"{c:40s} max rel {rel:.2e}  first step > rtol {first_div}  re-plans same {same_replan}  "
+              f"outcome same {same_outcome}  brake step same {same_brake}")
     write_csv(rows, out / "equivalence.csv")
-    print(f"{len(rows) - bad}/{len(rows)} cases equivalent within {rtol:g}; wrote {out / 'equivalence.csv'}")
+    late = [r["first_step_beyond_rtol"] for r in rows if r["first_step_beyond_rtol"] is not None]
+    print(f"{len(rows) - bad}/{len(rows)} cases equivalent within {rtol:g} over the whole trace"
+          + (f"; the others first differ at steps {min(late)}-{max(late)}" if late else "")
+          + f"; wrote {out / 'equivalence.csv'}")
     return 1 if bad else 0
 
 

@@ -60,6 +60,34 @@ def test_bicycle_algebraic_trig_equals_atan_formula(monkeypatch):
     np.testing.assert_allclose(fast, ref, rtol=1e-12, atol=1e-12)
 
 
+@pytest.mark.parametrize("hold_angle", [True, False])
+def test_held_control_roll_equals_repeated_bicycle_steps(hold_angle):
+    rng = np.random.default_rng(2)
+    n = 400
+    state = jnp.asarray(np.stack([rng.normal(0, 50, n), rng.normal(0, 5, n), rng.uniform(-3.1, 3.1, n),
+                                  rng.uniform(-0.9, 0.9, n), rng.uniform(0, 30, n)], -1))
+    accel = jnp.asarray(rng.normal(0, 6, n))  # some beyond a_max, some stopping the car
+    omega = jnp.asarray(rng.normal(0, 0.8, n))  # some beyond w_max, some reaching delta_max
+    vp = veh.VehicleParams()
+    state = state.at[:, 3].set(jnp.clip(state[:, 3], -vp.delta_max, vp.delta_max))  # as after a first step
+    ctrl = jnp.stack([accel, jnp.zeros(n) if hold_angle else omega], -1)
+    for steps in (0, 1, 19):
+        fast = veh.roll_held_controls(state, accel, None if hold_angle else omega, steps, 0.2, vp.lf, vp.lr, vp.a_max,
+                                      vp.w_max, vp.delta_max, vp.v_max)
+        slow = state
+        for _ in range(steps):
+            slow = veh.bicycle_step(slow, ctrl, 0.2, vp.lf, vp.lr, vp.a_max, vp.w_max, vp.delta_max, vp.v_max)[0]
+        np.testing.assert_allclose(np.asarray(fast), np.asarray(slow), rtol=1e-12, atol=1e-10)
+
+
+def test_tournament_projection_shortcut_equals_plain_loop(monkeypatch):
+    import aidm.agent.prediction as pred_mod
+
+    for projection in ("held-controls", "held-steering-angle"):
+        fast, ref = _both(monkeypatch, pred_mod, lambda: _predict_benign(projection, particles=100))
+        np.testing.assert_allclose(fast, ref, rtol=1e-12, atol=1e-9)
+
+
 def test_pragmatic_shortcuts_equal_plain_formulas(monkeypatch, published, f2r):
     """Speed term from noise moments, angle-sum headings and shared trig vs the direct forms."""
     rng = np.random.default_rng(2)

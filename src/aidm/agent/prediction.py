@@ -15,7 +15,8 @@ from __future__ import annotations
 import jax
 import jax.numpy as jnp
 
-from aidm.world.vehicle import bicycle_step
+from aidm.fastmath import REFERENCE_PATHS
+from aidm.world.vehicle import bicycle_step, roll_held_controls
 
 
 def _advance(num, dt, state5, ctrl):
@@ -50,12 +51,17 @@ def make_transition(p_n, n_norm: int, norm_horizon: int, dt: float, projection: 
         if n_norm == 1:
             return cand[..., 0, :]
 
-        held = ctrl if projection == "held-controls" else ctrl.at[..., 1].set(0.0)
+        if REFERENCE_PATHS:  # the plain loop of bicycle steps that roll_held_controls equals
+            held = ctrl if projection == "held-controls" else ctrl.at[..., 1].set(0.0)
 
-        def hold(_, s5):
-            return _advance(num, dt, s5, held)[0]
+            def hold(_, s5):
+                return _advance(num, dt, s5, held)[0]
 
-        projected = jax.lax.fori_loop(0, norm_horizon - 1, hold, nxt5, unroll=True)
+            projected = jax.lax.fori_loop(0, norm_horizon - 1, hold, nxt5, unroll=True)
+        else:
+            omega = ctrl[..., 1] if projection == "held-controls" else None
+            projected = roll_held_controls(nxt5, ctrl[..., 0], omega, norm_horizon - 1, dt, vp.lf, vp.lr, vp.a_max,
+                                           vp.w_max, vp.delta_max, vp.v_max)
         w_now = p_n(num, ov)[..., None]
         w_next = p_n(num, nxt5)
         w_long = p_n(num, projected)

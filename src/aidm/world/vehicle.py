@@ -76,6 +76,65 @@ def bicycle_step(state, control, dt, lf, lr, a_max, w_max, delta_max, v_max):
     return jnp.stack([x1, y1, th1, de1, v1], axis=-1), a_eff
 
 
+def roll_held_controls(state, accel, omega, n_steps, dt, lf, lr, a_max, w_max, delta_max, v_max):
+    """``n_steps`` bicycle steps with the controls held: ``(accel, omega)``, or with
+    ``omega=None`` the acceleration and the steering angle held (omega = 0).
+
+    Equal to ``n_steps`` calls of :func:`bicycle_step` with the same control (to rounding;
+    tested to 1e-12 in tests/test_reference_paths.py), but cheaper, which matters because the
+    norm tournament's H_n-step projection is most of a driver step: the side-slip terms
+    (tan, sqrt) and the heading's cos/sin at the end of one step are carried into the next
+    instead of being computed again, and with the angle held the side slip is computed once.
+
+    Args:
+      state: (..., 5) ``x, y, theta, delta, v``; accel, omega: (...) [m/s^2], [rad/s] or None;
+      n_steps: int >= 0.
+
+    Returns:
+      (..., 5) the state after ``n_steps`` steps.
+    """
+    import jax
+
+    ratio = lr / (lf + lr)
+    x, y, th, de, v = (state[..., i] for i in range(5))
+    a = jnp.clip(accel, -a_max, a_max)
+
+    def slip(de):
+        u = ratio * jnp.tan(de)
+        cb = 1.0 / jnp.sqrt(1.0 + u * u)
+        return u * cb, cb
+
+    def advance(x, y, th, v, c0, s0, sb0, cb0, sb1, cb1):
+        v1 = jnp.clip(v + jnp.maximum(a, -v / dt) * dt, 0.0, v_max)
+        th1 = th + 0.5 * dt * (v * sb0 + v1 * sb1) / lr
+        c1, s1 = jnp.cos(th1), jnp.sin(th1)
+        x1 = x + 0.5 * dt * (v * (c0 * cb0 - s0 * sb0) + v1 * (c1 * cb1 - s1 * sb1))
+        y1 = y + 0.5 * dt * (v * (s0 * cb0 + c0 * sb0) + v1 * (s1 * cb1 + c1 * sb1))
+        return x1, y1, th1, v1, c1, s1
+
+    c, s = jnp.cos(th), jnp.sin(th)
+    if omega is None:
+        de = jnp.clip(de, -delta_max, delta_max)
+        sb, cb = slip(de)
+
+        def body(_, carry):
+            return advance(*carry, sb, cb, sb, cb)
+
+        x, y, th, v, _, _ = jax.lax.fori_loop(0, n_steps, body, (x, y, th, v, c, s), unroll=True)
+        return jnp.stack([x, y, th, de, v], axis=-1)
+    w = jnp.clip(omega, -w_max, w_max)
+
+    def body(_, carry):
+        x, y, th, de, v, c0, s0, sb0, cb0 = carry
+        de1 = jnp.clip(de + w * dt, -delta_max, delta_max)
+        sb1, cb1 = slip(de1)
+        x1, y1, th1, v1, c1, s1 = advance(x, y, th, v, c0, s0, sb0, cb0, sb1, cb1)
+        return x1, y1, th1, de1, v1, c1, s1, sb1, cb1
+
+    x, y, th, de, v, *_ = jax.lax.fori_loop(0, n_steps, body, (x, y, th, de, v, c, s, *slip(de)), unroll=True)
+    return jnp.stack([x, y, th, de, v], axis=-1)
+
+
 def lateral_acceleration(state, lf, lr):
     """Kinematic lateral acceleration v * dtheta/dt = v^2 sin(beta) / lr [m/s^2], shape (...)."""
     u = lr / (lf + lr) * jnp.tan(state[..., 3])
