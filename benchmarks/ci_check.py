@@ -88,6 +88,29 @@ def measure(steps: int) -> dict:
     }
 
 
+def compare(m: dict, ref: dict, factor: float) -> list[str]:
+    """Failure messages (empty: pass) for measurement ``m`` against reference ``ref``.
+
+    Step medians are divided by the machine factor (calibration now / calibration recorded;
+    1 when either lacks a calibration) before the comparison with ``factor``.
+    """
+    failures = []
+    # Machine speed today relative to the day the reference was recorded (1 without a record).
+    speed = m["calibration_s"] / ref["calibration_s"] if ref.get("calibration_s") and m.get("calibration_s") else 1.0
+    print(f"calibration: {m.get('calibration_s', float('nan')) * 1e3:.2f} ms now, "
+          f"{ref.get('calibration_s', float('nan')) * 1e3:.2f} ms recorded (machine factor {speed:.2f})")
+    for key in ("extend_median_s", "replan_median_s"):
+        if not (ref.get(key) and m.get(key)):
+            continue
+        raw = m[key] / ref[key]
+        calibrated = raw / speed
+        print(f"{key}: {m[key]:.3f} s, {raw:.2f} x recorded raw, {calibrated:.2f} x calibrated")
+        if calibrated > factor:
+            failures.append(f"{key}: {m[key]:.3f} s is {calibrated:.2f} x the recorded "
+                            f"{ref[key]:.3f} s after calibration (limit {factor})")
+    return failures
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser()
     ap.add_argument("--steps", type=int, default=12)
@@ -101,20 +124,7 @@ def main(argv=None) -> int:
         print(f"recorded {REFERENCE}")
         return 0
     ref = json.loads(REFERENCE.read_text())
-    failures = []
-    # Machine speed today relative to the day the reference was recorded (1 without a record).
-    speed = m["calibration_s"] / ref["calibration_s"] if ref.get("calibration_s") else 1.0
-    print(f"calibration: {m['calibration_s'] * 1e3:.2f} ms now, "
-          f"{ref.get('calibration_s', float('nan')) * 1e3:.2f} ms recorded (machine factor {speed:.2f})")
-    for key in ("extend_median_s", "replan_median_s"):
-        if not (ref.get(key) and m.get(key)):
-            continue
-        raw = m[key] / ref[key]
-        calibrated = raw / speed
-        print(f"{key}: {m[key]:.3f} s, {raw:.2f} x recorded raw, {calibrated:.2f} x calibrated")
-        if calibrated > args.factor:
-            failures.append(f"{key}: {m[key]:.3f} s is {calibrated:.2f} x the recorded "
-                            f"{ref[key]:.3f} s after calibration (limit {args.factor})")
+    failures = compare(m, ref, args.factor)
     for f in failures:
         print("SLOWER:", f, file=sys.stderr)
     return 1 if failures else 0
