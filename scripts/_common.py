@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 from typing import Any
 
 
@@ -33,8 +34,6 @@ def parse_sets(items: list[str]) -> dict[str, Any]:
 
 def init_worker() -> None:
     """Pin a worker process to one thread so W workers do not fight over the cores."""
-    import os
-
     os.environ["XLA_FLAGS"] = "--xla_cpu_multi_thread_eigen=false intra_op_parallelism_threads=1"
     os.environ["PJRT_NPROC"] = "1"
 
@@ -60,8 +59,6 @@ def run_pool(fn, jobs: list, workers: int, describe, on_row=None) -> list[dict]:
 def write_csv(rows: list[dict], path) -> None:
     """One row per run; the header is the union of the rows' keys."""
     import csv
-
-    import os
 
     keys = sorted({k for r in rows for k in r})
     tmp = f"{path}.tmp"

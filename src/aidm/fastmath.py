@@ -14,8 +14,8 @@ import os
 import jax.numpy as jnp
 
 #: ``AIDM_REFERENCE_PATHS=1`` (read at import) swaps every hot-path rewrite of issue 5 for the
-#: plain formula it replaced: ``jnp.arctan``, ``lax.cummin`` for the collision running minimum, atan-based bicycle trigonometry,
-#: direct cos/sin of summed headings in the conflict terms, whole-policy scoring in the
+#: plain formula it replaced: ``jnp.arctan``, ``lax.cummin`` for the collision running
+#: minimum, atan-based bicycle trigonometry, direct cos/sin of summed headings in the conflict terms, whole-policy scoring in the
 #: extension CEM, and a plain loop of bicycle steps for the tournament's held-control
 #: projection. It exists so the optimised step can be checked against the unoptimised one
 #: (scripts/equivalence.py); it is slower and never needed otherwise.

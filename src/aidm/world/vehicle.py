@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import math
 
+import jax
 import jax.numpy as jnp
 
 from aidm._model import StrictModel, param
@@ -34,6 +35,24 @@ class VehicleParams(StrictModel):
     w_max: float = param(1.22, "rad/s", "Code (w_max)", "steering-rate limit", gt=0)
     delta_max: float = param(math.pi / 4, "rad", "Code (bicycle.py)", "steering-angle limit", gt=0)
     v_max: float = param(60.0, "m/s", "our choice (TrackB value)", "speed limit", gt=0)
+
+
+def _side_slip(de, ratio):
+    """sin and cos of the side-slip angle beta = atan(ratio tan delta), algebraically (exact)."""
+    u = ratio * jnp.tan(de)
+    cb = 1.0 / jnp.sqrt(1.0 + u * u)
+    return u * cb, cb
+
+
+def _trapezoid_pose(x, y, th, v, v1, c0, s0, sb0, cb0, sb1, cb1, dt, lr):
+    """Heading and position after one step by the trapezoid rule, from the speeds v, v1, the
+    heading's cos/sin (c0, s0) at the start and the side slip at both ends. Returns
+    (x1, y1, th1, cos th1, sin th1)."""
+    th1 = th + 0.5 * dt * (v * sb0 + v1 * sb1) / lr
+    c1, s1 = jnp.cos(th1), jnp.sin(th1)
+    x1 = x + 0.5 * dt * (v * (c0 * cb0 - s0 * sb0) + v1 * (c1 * cb1 - s1 * sb1))
+    y1 = y + 0.5 * dt * (v * (s0 * cb0 + c0 * sb0) + v1 * (s1 * cb1 + c1 * sb1))
+    return x1, y1, th1, c1, s1
 
 
 def bicycle_step(state, control, dt, lf, lr, a_max, w_max, delta_max, v_max):
@@ -63,16 +82,9 @@ def bicycle_step(state, control, dt, lf, lr, a_max, w_max, delta_max, v_max):
         y1 = y + 0.5 * dt * (v * jnp.sin(th + b0) + v1 * jnp.sin(th1 + b1))
         return jnp.stack([x1, y1, th1, de1, v1], axis=-1), a_eff
     # beta = atan(ratio tan delta): use sin/cos of beta algebraically (exact) instead of atan.
-    u0 = ratio * jnp.tan(de)
-    u1 = ratio * jnp.tan(de1)
-    r0 = 1.0 / jnp.sqrt(1.0 + u0 * u0)
-    r1 = 1.0 / jnp.sqrt(1.0 + u1 * u1)
-    sb0, cb0, sb1, cb1 = u0 * r0, r0, u1 * r1, r1
-    th1 = th + 0.5 * dt * (v * sb0 + v1 * sb1) / lr
-    c0, s0 = jnp.cos(th), jnp.sin(th)
-    c1, s1 = jnp.cos(th1), jnp.sin(th1)
-    x1 = x + 0.5 * dt * (v * (c0 * cb0 - s0 * sb0) + v1 * (c1 * cb1 - s1 * sb1))
-    y1 = y + 0.5 * dt * (v * (s0 * cb0 + c0 * sb0) + v1 * (s1 * cb1 + c1 * sb1))
+    sb0, cb0 = _side_slip(de, ratio)
+    sb1, cb1 = _side_slip(de1, ratio)
+    x1, y1, th1, _, _ = _trapezoid_pose(x, y, th, v, v1, jnp.cos(th), jnp.sin(th), sb0, cb0, sb1, cb1, dt, lr)
     return jnp.stack([x1, y1, th1, de1, v1], axis=-1), a_eff
 
 
@@ -93,32 +105,23 @@ def roll_held_controls(state, accel, omega, n_steps, dt, lf, lr, a_max, w_max, d
     Returns:
       (..., 5) the state after ``n_steps`` steps.
     """
-    import jax
-
     ratio = lr / (lf + lr)
     x, y, th, de, v = (state[..., i] for i in range(5))
     a = jnp.clip(accel, -a_max, a_max)
 
-    def slip(de):
-        u = ratio * jnp.tan(de)
-        cb = 1.0 / jnp.sqrt(1.0 + u * u)
-        return u * cb, cb
-
-    def advance(x, y, th, v, c0, s0, sb0, cb0, sb1, cb1):
-        v1 = jnp.clip(v + jnp.maximum(a, -v / dt) * dt, 0.0, v_max)
-        th1 = th + 0.5 * dt * (v * sb0 + v1 * sb1) / lr
-        c1, s1 = jnp.cos(th1), jnp.sin(th1)
-        x1 = x + 0.5 * dt * (v * (c0 * cb0 - s0 * sb0) + v1 * (c1 * cb1 - s1 * sb1))
-        y1 = y + 0.5 * dt * (v * (s0 * cb0 + c0 * sb0) + v1 * (s1 * cb1 + c1 * sb1))
-        return x1, y1, th1, v1, c1, s1
+    def speed(v):
+        return jnp.clip(v + jnp.maximum(a, -v / dt) * dt, 0.0, v_max)
 
     c, s = jnp.cos(th), jnp.sin(th)
     if omega is None:
         de = jnp.clip(de, -delta_max, delta_max)
-        sb, cb = slip(de)
+        sb, cb = _side_slip(de, ratio)
 
         def body(_, carry):
-            return advance(*carry, sb, cb, sb, cb)
+            x, y, th, v, c0, s0 = carry
+            v1 = speed(v)
+            x1, y1, th1, c1, s1 = _trapezoid_pose(x, y, th, v, v1, c0, s0, sb, cb, sb, cb, dt, lr)
+            return x1, y1, th1, v1, c1, s1
 
         x, y, th, v, _, _ = jax.lax.fori_loop(0, n_steps, body, (x, y, th, v, c, s), unroll=True)
         return jnp.stack([x, y, th, de, v], axis=-1)
@@ -127,11 +130,12 @@ def roll_held_controls(state, accel, omega, n_steps, dt, lf, lr, a_max, w_max, d
     def body(_, carry):
         x, y, th, de, v, c0, s0, sb0, cb0 = carry
         de1 = jnp.clip(de + w * dt, -delta_max, delta_max)
-        sb1, cb1 = slip(de1)
-        x1, y1, th1, v1, c1, s1 = advance(x, y, th, v, c0, s0, sb0, cb0, sb1, cb1)
+        sb1, cb1 = _side_slip(de1, ratio)
+        v1 = speed(v)
+        x1, y1, th1, c1, s1 = _trapezoid_pose(x, y, th, v, v1, c0, s0, sb0, cb0, sb1, cb1, dt, lr)
         return x1, y1, th1, de1, v1, c1, s1, sb1, cb1
 
-    x, y, th, de, v, *_ = jax.lax.fori_loop(0, n_steps, body, (x, y, th, de, v, c, s, *slip(de)), unroll=True)
+    x, y, th, de, v, *_ = jax.lax.fori_loop(0, n_steps, body, (x, y, th, de, v, c, s, *_side_slip(de, ratio)), unroll=True)
     return jnp.stack([x, y, th, de, v], axis=-1)
 
 
