@@ -10,7 +10,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import aidm  # noqa: F401  (float64)
-from aidm.fastmath import atan, running_min_mean_sum
+from aidm.fastmath import atan, running_min_mean_sum, sincos, tan
 
 _atan = jax.jit(atan)
 _running0 = jax.jit(running_min_mean_sum)
@@ -95,3 +95,50 @@ def test_running_min_property(values):
     np.testing.assert_allclose(np.asarray(got_sum), want_sum, rtol=1e-12, atol=1e-9)
     assert np.array_equal(np.asarray(got_last), want_last)
     assert np.all(np.asarray(got_last) <= 0.0)
+
+
+# ----------------------------------------------------------------------------------------------
+# sin, cos, tan (Cephes): within a few units in the last place of NumPy's (glibc) values
+# ----------------------------------------------------------------------------------------------
+
+_sincos = jax.jit(sincos)
+_tan = jax.jit(tan)
+
+
+def _trig_errors(x):
+    """Largest error of sin, cos, tan relative to max(|reference|, 1) (i.e. absolute below 1,
+    because next to a zero of the function the relative error of any float64 evaluation of an
+    inexact argument is unbounded); tan away from its poles."""
+    x = np.asarray(x, dtype=np.float64)
+    s, c = (np.asarray(v) for v in _sincos(jnp.asarray(x)))
+    t = np.asarray(_tan(jnp.asarray(x)))
+    err = lambda a, b: np.max(np.abs(a - b) / np.maximum(np.abs(b), 1.0))  # noqa: E731
+    regular = np.abs(np.cos(x)) > 1e-6  # tan's poles: tested on their own below
+    return err(s, np.sin(x)), err(c, np.cos(x)), err(t[regular], np.tan(x[regular])) if regular.any() else 0.0
+
+
+def test_sin_cos_tan_dense_grid_octant_edges_and_wide_range():
+    octants = np.arange(-64, 65) * np.pi / 4
+    edges = np.concatenate([octants, np.nextafter(octants, np.inf), np.nextafter(octants, -np.inf)])
+    rng = np.random.default_rng(0)
+    wide = np.concatenate([rng.normal(0, s, 20_000) for s in (1e-6, 0.05, 1.0, 10.0, 1e3, 1e6)])
+    x = np.concatenate([np.linspace(-7, 7, 200_001), edges, wide, [0.0, -0.0, 1e-300, -1e-300]])
+    for e in _trig_errors(x):
+        assert e < 5e-16
+
+
+def test_tan_keeps_the_sign_and_size_next_to_its_poles():
+    poles = (np.arange(-5, 6) + 0.5) * np.pi
+    for x in (np.nextafter(poles, np.inf), np.nextafter(poles, -np.inf), poles - 1e-9, poles + 1e-9):
+        got, ref = np.asarray(_tan(jnp.asarray(x))), np.tan(x)
+        np.testing.assert_allclose(got, ref, rtol=1e-8)  # the pole's neighbourhood amplifies the argument's rounding
+        assert np.all(np.sign(got) == np.sign(ref))
+
+
+@settings(max_examples=200, deadline=None)
+@given(st.floats(min_value=-1e8, max_value=1e8, allow_nan=False))
+def test_sin_cos_tan_any_angle_property(x):
+    s_err, c_err, _ = _trig_errors([x])
+    assert s_err < 5e-16 and c_err < 5e-16
+    s, c = (float(v[0]) for v in _sincos(jnp.asarray([x])))
+    assert abs(s * s + c * c - 1.0) < 1e-15

@@ -140,3 +140,66 @@ def test_projection_choice_is_inert_without_norm_conditioning():
 def test_unknown_projection_is_refused():
     with pytest.raises(ValueError, match="norm projection"):
         make_transition(make_normative_probability(()), 32, 20, 0.2, "held-nothing")
+
+
+# ----------------------------------------------------------------------------------------------
+# Lazy tournament draw (aidm.agent.prediction.lazy_gumbel_argmax)
+# ----------------------------------------------------------------------------------------------
+
+
+def test_lazy_gumbel_argmax_equals_argmax_with_levels_infinities_and_ties():
+    import aidm.agent.prediction as pred_mod
+
+    rng = np.random.default_rng(5)
+    p, m = 300, 32
+    g = rng.gumbel(size=(p, m))
+    levels = np.array([1.0, 1e-3, 1e-5, 2e-3, 0.0])
+    with np.errstate(divide="ignore"):
+        log_w = np.log(rng.choice(levels, size=(p, m), p=[0.7, 0.1, 0.1, 0.05, 0.05]))
+    log_w[:5] = -np.inf  # every weight 0: argmax's first index
+    g[5:10] = 0.0  # equal scores inside a row: first index too
+    log_w[5:10] = 0.0
+    upper = g + np.maximum(log_w, np.log(rng.choice([1.0, 0.5], size=(p, m))))  # any valid bound >= exact
+    def exact(rows, cands):
+        lw = jnp.asarray(log_w)
+        return jnp.take_along_axis(jnp.take(lw, rows, axis=0, mode="clip"), cands, axis=-1)
+
+    for first in (1, 2, 3):
+        got = np.asarray(pred_mod.lazy_gumbel_argmax(jnp.asarray(g), jnp.asarray(upper), exact, first=first, batch=8))
+        np.testing.assert_array_equal(got, np.argmax(g + log_w, axis=-1))
+
+
+@pytest.mark.parametrize("scenario", ["front-to-rear", "lateral-incursion", "intersection"])
+def test_lazy_tournament_draws_the_same_particles_as_the_full_draw(monkeypatch, scenario):
+    """The lazy draw against every projection + jax.random.categorical, over a 30-step prediction
+    (the winners must coincide, so the trajectories are equal to rounding)."""
+    import aidm.agent.prediction as pred_mod
+
+    sc = build(scenario, **({"speed": 15.0, "gap": 1.5} if scenario == "front-to-rear" else {}))
+    num = numeric(resolve("published", "full", None, sc.driver_overrides))
+    p_n = make_normative_probability(sc.other_norms)
+    o = sc.other
+    ov = jnp.tile(jnp.array([o.x, o.y, o.theta, o.delta, o.v, 0.0, 0.0]), (75, 1))
+
+    def run():
+        return np.asarray(jax.jit(make_predict(make_transition(p_n, 32, 20, sc.dt), 30))(num, ov, jax.random.key(3)))
+
+    fast, ref = _both(monkeypatch, pred_mod, run)
+    np.testing.assert_allclose(fast, ref, rtol=1e-12, atol=1e-9)
+
+
+def test_normative_probability_never_exceeds_the_lazy_bound():
+    """The lazy draw bounds every p_n by prediction.P_N_MAX; every norm kind of every shipped
+    scenario, at extreme parameter values, stays below it."""
+    import aidm.agent.prediction as pred_mod
+
+    rng = np.random.default_rng(7)
+    states = jnp.asarray(np.stack([rng.uniform(-300, 300, 5000), rng.uniform(-30, 30, 5000), rng.uniform(-4, 4, 5000),
+                                   rng.uniform(-0.8, 0.8, 5000), rng.uniform(0, 60, 5000)], -1))
+    for name in ("front-to-rear", "lateral-incursion", "benign", "intersection"):
+        sc = build(name, **({"speed": 15.0, "gap": 1.5} if name == "front-to-rear" else {}))
+        p_n = make_normative_probability(sc.other_norms)
+        for marginal, factor in ((1e-3, 1e-2), (1.0, 1.0), (1e-9, 1e-9)):
+            num = numeric(resolve("published", "full", {"prediction": {"marginal_level": marginal, "violation_factor": factor}},
+                                  sc.driver_overrides))
+            assert float(jnp.max(p_n(num, states))) <= pred_mod.P_N_MAX

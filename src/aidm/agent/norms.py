@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import jax.numpy as jnp
 
+from aidm.fastmath import sincos
 from aidm.world.norms import LaneNorm, PavedNorm, RegionNorm, SpeedNorm, StopLineNorm
 from aidm.world.road import in_any
 
@@ -21,7 +22,7 @@ def _three_levels(normal, marginal_ok, marginal, violation):
 def _corners(ov, length, width):
     """(..., 4) x and y of the body corners."""
     x, y, th = ov[..., 0], ov[..., 1], ov[..., 2]
-    c, s = jnp.cos(th), jnp.sin(th)
+    s, c = sincos(th)
     hl, hw = length / 2, width / 2
     lx = jnp.array([hl, -hl, -hl, hl])
     ly = jnp.array([hw, hw, -hw, -hw])
@@ -48,8 +49,9 @@ def make_normative_probability(norms):
                 centre_on = in_any(norm.regions, ov[..., 0], ov[..., 1], jnp)
                 level = _three_levels(corners_on, centre_on, marginal, violation)
             elif isinstance(norm, StopLineNorm):
-                fx = ov[..., 0] + 0.5 * norm.length * jnp.cos(ov[..., 2])
-                fy = ov[..., 1] + 0.5 * norm.length * jnp.sin(ov[..., 2])
+                s_th, c_th = sincos(ov[..., 2])
+                fx = ov[..., 0] + 0.5 * norm.length * c_th
+                fy = ov[..., 1] + 0.5 * norm.length * s_th
                 behind = norm.line.beyond(fx, fy, jnp) <= 0.0
                 outside = ~in_any(norm.protected, fx, fy, jnp)
                 level = _three_levels(behind, outside, marginal, violation)

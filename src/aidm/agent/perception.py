@@ -18,7 +18,7 @@ from __future__ import annotations
 import jax.numpy as jnp
 
 from aidm.agent import layout as L
-from aidm.fastmath import atan
+from aidm.fastmath import atan, cos, sincos
 
 
 def relative_motion(ego, ov):
@@ -32,10 +32,10 @@ def relative_motion(ego, ov):
     """
     dx = ov[..., 0] - ego[..., 0]
     dy = ov[..., 1] - ego[..., 1]
-    c, s = jnp.cos(ego[..., 2]), jnp.sin(ego[..., 2])
+    s, c = sincos(ego[..., 2])
     lon = dx * c + dy * s
     lat = -dx * s + dy * c
-    rel = jnp.cos(ov[..., 2] - ego[..., 2])
+    rel = cos(ov[..., 2] - ego[..., 2])
     v_c = ego[..., 4] - ov[..., 4] * rel
     a_ov_lon = ov[..., 5] * rel
     return lon, lat, v_c, a_ov_lon

@@ -7,10 +7,22 @@ step, project it H_n steps ahead with held controls, weight it by
 proportion to the weights. With M_n = 1 this is plain kinematic sampling. The same transition
 serves the belief update (scale 1) and the H-step prediction (scale ``noise_pred_fac``).
 
+The draw is the Gumbel-max form of ``jax.random.categorical`` (the winner maximises
+``g_k + log w_k`` with ``g`` standard Gumbel noise from the same key), evaluated lazily: the
+H_n-step projection, which is most of the tournament's cost, is computed only where it can
+change the draw. Every ``p_n`` is at most 1, so ``w_k <= min(p_n(now), hm(p_n(next), 1))``
+bounds each score before its projection is known; the candidate with the best bound is
+projected first, and it wins if its exact score beats every other candidate's bound;
+otherwise that particle's 32 candidates are all projected. The winner is the same candidate the full evaluation picks (equal scores aside,
+which continuous Gumbel noise makes a probability-zero event); ``AIDM_REFERENCE_PATHS=1``
+computes every projection and calls ``jax.random.categorical``, and
+tests/test_reference_paths.py checks the two give identical draws.
+
 OV arrays are (..., 7): ``x, y, theta, delta, v, a, omega`` with backward-looking controls.
 """
 
 from __future__ import annotations
+
 
 import jax
 import jax.numpy as jnp
@@ -18,10 +30,77 @@ import jax.numpy as jnp
 from aidm.fastmath import REFERENCE_PATHS
 from aidm.world.vehicle import bicycle_step, roll_held_controls
 
+#: Particles whose draw the first candidate does not decide are evaluated in full, this many
+#: at a time (a bounded gather keeps the shapes static). In the front-to-rear prediction a few
+#: of the 75 particles per step need it (docs/performance.md); where most candidates violate
+#: their norm (the oncoming lane with held steering rate) most particles do, and the cost
+#: approaches the full evaluation.
+LAZY_BATCH = 8
+LAZY_FIRST = 1
+
+#: Upper bound of every normative probability (each norm level is <= 1: the marginal and
+#: violation levels are validated to be <= 1 and the speed factor is clipped to <= 1).
+P_N_MAX = 1.0
+
 
 def _advance(num, dt, state5, ctrl):
     v = num.vehicle
     return bicycle_step(state5, ctrl, dt, v.lf, v.lr, v.a_max, v.w_max, v.delta_max, v.v_max)
+
+
+def _log_weight(w_now, w_next, w_long):
+    """log min(w_now, harmonic_mean(w_next, w_long)), the tournament's log weight."""
+    w_fut = 2 * w_next * w_long / (w_next + w_long)
+    return jnp.log(jnp.minimum(w_now, w_fut))
+
+
+def _take(a, idx):
+    """``a`` (..., M, *rest) gathered along the candidate axis at ``idx`` (..., K)."""
+    extra = a.ndim - idx.ndim
+    return jnp.take_along_axis(a, idx.reshape(idx.shape + (1,) * extra), axis=idx.ndim - 1)
+
+
+def lazy_gumbel_argmax(gumbel, upper, exact_log_weight, first: int = LAZY_FIRST, batch: int = LAZY_BATCH):
+    """Index maximising ``gumbel + log w`` over the candidates without evaluating every ``w``.
+
+    Args:
+      gumbel: (P, M) Gumbel noise per particle and candidate.
+      upper: (P, M) an upper bound of ``gumbel + log w``.
+      exact_log_weight: ``f(rows (R,), cands (R, K)) -> (R, K)`` the exact ``log w`` of the
+        candidates ``cands`` of the particles ``rows`` (``rows`` may hold the out-of-range
+        index P as padding; its values are ignored).
+      batch: particles per full evaluation.
+
+    Returns:
+      (P,) int32: ``argmax(gumbel + log w, -1)``. The best-bound candidate wins when its exact
+      score beats every other bound (strictly, so equal scores go to the full evaluation and
+      keep ``argmax``'s first-index rule); every other particle is evaluated in full.
+    """
+    p, m = upper.shape
+    rows = jnp.arange(p)
+    # the `first` best-bound candidates by repeated argmax (a sort of the (P, M) bounds costs more)
+    order, masked = [], upper
+    for _ in range(min(first, m)):
+        j = jnp.argmax(masked, axis=-1)
+        order.append(j)
+        masked = jnp.where(jnp.arange(m) == j[:, None], -jnp.inf, masked)
+    order = jnp.stack(order, -1)  # (P, first)
+    runner_up = jnp.max(masked, axis=-1)  # the best bound not evaluated
+    score = jnp.take_along_axis(gumbel, order, -1) + exact_log_weight(rows, order)
+    k = jnp.argmax(score, axis=-1)
+    winner = jnp.take_along_axis(order, k[:, None], -1)[:, 0].astype(jnp.int32)
+    decided = jnp.take_along_axis(score, k[:, None], -1)[:, 0] > runner_up
+    every = jnp.broadcast_to(jnp.arange(m), (batch, m))
+
+    def full_batch(carry):
+        winner, decided = carry
+        sel = jnp.nonzero(~decided, size=batch, fill_value=p)[0]  # (batch,), padded with p
+        g = jnp.take(gumbel, sel, axis=0, mode="clip")
+        best = jnp.argmax(g + exact_log_weight(sel, every), axis=-1).astype(jnp.int32)
+        return winner.at[sel].set(best, mode="drop"), decided.at[sel].set(True, mode="drop")
+
+    winner, _ = jax.lax.while_loop(lambda c: jnp.any(~c[1]), full_batch, (winner, decided))
+    return winner
 
 
 def make_transition(p_n, n_norm: int, norm_horizon: int, dt: float, projection: str = "held-controls"):
@@ -34,9 +113,23 @@ def make_transition(p_n, n_norm: int, norm_horizon: int, dt: float, projection: 
     if projection not in ("held-controls", "held-steering-angle"):
         raise ValueError(f"unknown norm projection {projection!r}")
 
-    def with_controls(num, state5, next5, a_eff):
+    def with_controls(state5, next5, a_eff):
         w_eff = (next5[..., 3] - state5[..., 3]) / dt
         return jnp.concatenate([next5, a_eff[..., None], w_eff[..., None]], axis=-1)
+
+    def project(num, nxt5, ctrl):
+        """(..., K, 5) candidates after their first step -> after the H_n-step projection."""
+        vp = num.vehicle
+        if REFERENCE_PATHS:  # the plain loop of bicycle steps that roll_held_controls equals
+            held = ctrl if projection == "held-controls" else ctrl.at[..., 1].set(0.0)
+
+            def hold(_, s5):
+                return _advance(num, dt, s5, held)[0]
+
+            return jax.lax.fori_loop(0, norm_horizon - 1, hold, nxt5, unroll=True)
+        omega = ctrl[..., 1] if projection == "held-controls" else None
+        return roll_held_controls(nxt5, ctrl[..., 0], omega, norm_horizon - 1, dt, vp.lf, vp.lr, vp.a_max,
+                                  vp.w_max, vp.delta_max, vp.v_max)
 
     def transition(num, ov, key, scale):
         k_noise, k_pick = jax.random.split(key)
@@ -47,28 +140,30 @@ def make_transition(p_n, n_norm: int, norm_horizon: int, dt: float, projection: 
         ctrl = jnp.stack([jnp.clip(ctrl[..., 0], -vp.a_max, vp.a_max), jnp.clip(ctrl[..., 1], -vp.w_max, vp.w_max)], -1)
         state5 = jnp.broadcast_to(ov[..., None, :5], ctrl.shape[:-1] + (5,))
         nxt5, a_eff = _advance(num, dt, state5, ctrl)
-        cand = with_controls(num, state5, nxt5, a_eff)  # (..., M_n, 7)
         if n_norm == 1:
-            return cand[..., 0, :]
+            return with_controls(state5, nxt5, a_eff)[..., 0, :]
 
-        if REFERENCE_PATHS:  # the plain loop of bicycle steps that roll_held_controls equals
-            held = ctrl if projection == "held-controls" else ctrl.at[..., 1].set(0.0)
-
-            def hold(_, s5):
-                return _advance(num, dt, s5, held)[0]
-
-            projected = jax.lax.fori_loop(0, norm_horizon - 1, hold, nxt5, unroll=True)
-        else:
-            omega = ctrl[..., 1] if projection == "held-controls" else None
-            projected = roll_held_controls(nxt5, ctrl[..., 0], omega, norm_horizon - 1, dt, vp.lf, vp.lr, vp.a_max,
-                                           vp.w_max, vp.delta_max, vp.v_max)
         w_now = p_n(num, ov)[..., None]
         w_next = p_n(num, nxt5)
-        w_long = p_n(num, projected)
-        w_fut = 2 * w_next * w_long / (w_next + w_long)
-        w = jnp.minimum(w_now, w_fut)
-        idx = jax.random.categorical(k_pick, jnp.log(w), axis=-1)
-        return jnp.take_along_axis(cand, idx[..., None, None], axis=-2)[..., 0, :]
+        if REFERENCE_PATHS:  # every projection, then the library's draw
+            log_w = _log_weight(w_now, w_next, p_n(num, project(num, nxt5, ctrl)))
+            idx = jax.random.categorical(k_pick, log_w, axis=-1)
+        else:
+            batch_shape = w_next.shape[:-1]
+            flat = lambda a: a.reshape((-1, n_norm) + a.shape[len(batch_shape) + 1:])  # noqa: E731
+            nxt_f, ctrl_f, w_next_f = flat(nxt5), flat(ctrl), flat(w_next)
+            w_now_f = w_now.reshape(-1, 1)
+            gumbel = jax.random.gumbel(k_pick, w_next.shape, w_next.dtype).reshape(-1, n_norm)  # what categorical draws
+            upper = gumbel + _log_weight(w_now_f, w_next_f, P_N_MAX)
+
+            def exact(rows, cands):
+                pick = lambda a: _take(jnp.take(a, rows, axis=0, mode="clip"), cands)  # noqa: E731
+                w_long = p_n(num, project(num, pick(nxt_f), pick(ctrl_f)))
+                return _log_weight(jnp.take(w_now_f, rows, axis=0, mode="clip"), pick(w_next_f), w_long)
+
+            idx = lazy_gumbel_argmax(gumbel, upper, exact).reshape(batch_shape)
+        pick = idx[..., None]
+        return with_controls(_take(state5, pick), _take(nxt5, pick), _take(a_eff, pick))[..., 0, :]
 
     return transition
 

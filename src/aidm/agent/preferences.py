@@ -25,7 +25,7 @@ import jax
 import jax.numpy as jnp
 
 from aidm.agent.perception import looming
-from aidm.fastmath import REFERENCE_PATHS, running_min_mean_sum
+from aidm.fastmath import REFERENCE_PATHS, running_min_mean_sum, sincos
 from aidm.world.vehicle import bicycle_step, lateral_acceleration
 
 COMPONENTS = ("speed", "effort", "steering", "lateral", "heading", "gaze", "collision_safety", "epistemic")
@@ -69,8 +69,9 @@ def shared_terms(ov_obs, ego_noise):
     mean and mean square of the ego speed noise over the particles (T,).
     """
     v_noise = ego_noise[..., 4]
-    return {"cos_ov": jnp.cos(ov_obs[..., 2]), "sin_ov": jnp.sin(ov_obs[..., 2]),
-            "cos_noise": jnp.cos(ego_noise[..., 2]), "sin_noise": jnp.sin(ego_noise[..., 2]),
+    sin_ov, cos_ov = sincos(ov_obs[..., 2])
+    sin_noise, cos_noise = sincos(ego_noise[..., 2])
+    return {"cos_ov": cos_ov, "sin_ov": sin_ov, "cos_noise": cos_noise, "sin_noise": sin_noise,
             "v_noise_mean": v_noise.mean(-1), "v_noise_sq_mean": (v_noise * v_noise).mean(-1)}
 
 
@@ -161,7 +162,7 @@ def make_pragmatic(dt: float, road, one_sided: bool,
             th_e = ego[..., 2, None] + noise[..., 2]
             cos_e, sin_e = jnp.cos(th_e), jnp.sin(th_e)
         else:
-            c_p, s_p = jnp.cos(ego[..., 2])[..., None], jnp.sin(ego[..., 2])[..., None]  # (M, T, 1)
+            s_p, c_p = (t[..., None] for t in sincos(ego[..., 2]))  # (M, T, 1)
             c_n, s_n = shared["cos_noise"], shared["sin_noise"]  # (T, N)
             cos_e = c_p * c_n - s_p * s_n
             sin_e = s_p * c_n + c_p * s_n

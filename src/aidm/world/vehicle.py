@@ -21,6 +21,7 @@ import jax
 import jax.numpy as jnp
 
 from aidm._model import StrictModel, param
+from aidm import fastmath as fm
 from aidm.fastmath import REFERENCE_PATHS
 
 
@@ -39,7 +40,7 @@ class VehicleParams(StrictModel):
 
 def _side_slip(de, ratio):
     """sin and cos of the side-slip angle beta = atan(ratio tan delta), algebraically (exact)."""
-    u = ratio * jnp.tan(de)
+    u = ratio * fm.tan(de)
     cb = 1.0 / jnp.sqrt(1.0 + u * u)
     return u * cb, cb
 
@@ -49,7 +50,7 @@ def _trapezoid_pose(x, y, th, v, v1, c0, s0, sb0, cb0, sb1, cb1, dt, lr):
     heading's cos/sin (c0, s0) at the start and the side slip at both ends. Returns
     (x1, y1, th1, cos th1, sin th1)."""
     th1 = th + 0.5 * dt * (v * sb0 + v1 * sb1) / lr
-    c1, s1 = jnp.cos(th1), jnp.sin(th1)
+    s1, c1 = fm.sincos(th1)
     x1 = x + 0.5 * dt * (v * (c0 * cb0 - s0 * sb0) + v1 * (c1 * cb1 - s1 * sb1))
     y1 = y + 0.5 * dt * (v * (s0 * cb0 + c0 * sb0) + v1 * (s1 * cb1 + c1 * sb1))
     return x1, y1, th1, c1, s1
@@ -84,7 +85,8 @@ def bicycle_step(state, control, dt, lf, lr, a_max, w_max, delta_max, v_max):
     # beta = atan(ratio tan delta): use sin/cos of beta algebraically (exact) instead of atan.
     sb0, cb0 = _side_slip(de, ratio)
     sb1, cb1 = _side_slip(de1, ratio)
-    x1, y1, th1, _, _ = _trapezoid_pose(x, y, th, v, v1, jnp.cos(th), jnp.sin(th), sb0, cb0, sb1, cb1, dt, lr)
+    s0, c0 = fm.sincos(th)
+    x1, y1, th1, _, _ = _trapezoid_pose(x, y, th, v, v1, c0, s0, sb0, cb0, sb1, cb1, dt, lr)
     return jnp.stack([x1, y1, th1, de1, v1], axis=-1), a_eff
 
 
@@ -112,7 +114,7 @@ def roll_held_controls(state, accel, omega, n_steps, dt, lf, lr, a_max, w_max, d
     def speed(v):
         return jnp.clip(v + jnp.maximum(a, -v / dt) * dt, 0.0, v_max)
 
-    c, s = jnp.cos(th), jnp.sin(th)
+    s, c = fm.sincos(th)
     if omega is None:
         de = jnp.clip(de, -delta_max, delta_max)
         sb, cb = _side_slip(de, ratio)
@@ -123,7 +125,7 @@ def roll_held_controls(state, accel, omega, n_steps, dt, lf, lr, a_max, w_max, d
             x1, y1, th1, c1, s1 = _trapezoid_pose(x, y, th, v, v1, c0, s0, sb, cb, sb, cb, dt, lr)
             return x1, y1, th1, v1, c1, s1
 
-        x, y, th, v, _, _ = jax.lax.fori_loop(0, n_steps, body, (x, y, th, v, c, s), unroll=True)
+        x, y, th, v, _, _ = jax.lax.fori_loop(0, n_steps, body, (x, y, th, v, c, s))
         return jnp.stack([x, y, th, de, v], axis=-1)
     w = jnp.clip(omega, -w_max, w_max)
 
@@ -135,11 +137,11 @@ def roll_held_controls(state, accel, omega, n_steps, dt, lf, lr, a_max, w_max, d
         x1, y1, th1, c1, s1 = _trapezoid_pose(x, y, th, v, v1, c0, s0, sb0, cb0, sb1, cb1, dt, lr)
         return x1, y1, th1, de1, v1, c1, s1, sb1, cb1
 
-    x, y, th, de, v, *_ = jax.lax.fori_loop(0, n_steps, body, (x, y, th, de, v, c, s, *_side_slip(de, ratio)), unroll=True)
+    x, y, th, de, v, *_ = jax.lax.fori_loop(0, n_steps, body, (x, y, th, de, v, c, s, *_side_slip(de, ratio)))
     return jnp.stack([x, y, th, de, v], axis=-1)
 
 
 def lateral_acceleration(state, lf, lr):
     """Kinematic lateral acceleration v * dtheta/dt = v^2 sin(beta) / lr [m/s^2], shape (...)."""
-    u = lr / (lf + lr) * jnp.tan(state[..., 3])
+    u = lr / (lf + lr) * fm.tan(state[..., 3])
     return state[..., 4] ** 2 * (u / jnp.sqrt(1.0 + u * u)) / lr
