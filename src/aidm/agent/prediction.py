@@ -126,7 +126,7 @@ def make_transition(p_n, n_norm: int, norm_horizon: int, dt: float, projection: 
             def hold(_, s5):
                 return _advance(num, dt, s5, held)[0]
 
-            return jax.lax.fori_loop(0, norm_horizon - 1, hold, nxt5, unroll=True)
+            return jax.lax.fori_loop(0, norm_horizon - 1, hold, nxt5)
         omega = ctrl[..., 1] if projection == "held-controls" else None
         return roll_held_controls(nxt5, ctrl[..., 0], omega, norm_horizon - 1, dt, vp.lf, vp.lr, vp.a_max,
                                   vp.w_max, vp.delta_max, vp.v_max)

@@ -98,7 +98,8 @@ def roll_held_controls(state, accel, omega, n_steps, dt, lf, lr, a_max, w_max, d
     tested to 1e-12 in tests/test_reference_paths.py), but cheaper, which matters because the
     norm tournament's H_n-step projection is most of a driver step: the side-slip terms
     (tan, sqrt) and the heading's cos/sin at the end of one step are carried into the next
-    instead of being computed again, and with the angle held the side slip is computed once.
+    instead of being computed again, with the rate held the steering angle's tan follows from
+    the addition formula, and with the angle held the side slip is computed once.
 
     Args:
       state: (..., 5) ``x, y, theta, delta, v``; accel, omega: (...) [m/s^2], [rad/s] or None;
@@ -128,16 +129,29 @@ def roll_held_controls(state, accel, omega, n_steps, dt, lf, lr, a_max, w_max, d
         x, y, th, v, _, _ = jax.lax.fori_loop(0, n_steps, body, (x, y, th, v, c, s))
         return jnp.stack([x, y, th, de, v], axis=-1)
     w = jnp.clip(omega, -w_max, w_max)
+    # tan of the steering angle by the addition formula tan(d + w dt) = (t + T) / (1 - t T) with
+    # T = tan(w dt) fixed by the held rate: one division per step instead of a tan (equal to
+    # rounding, tested); at the steering limit the angle is clipped and its tan is tan(delta_max).
+    step_tan = fm.tan(w * dt)
+    tan_max = fm.tan(jnp.asarray(delta_max, dtype=de.dtype))
+
+    def slip(t):
+        u = ratio * t
+        cb = 1.0 / jnp.sqrt(1.0 + u * u)
+        return u * cb, cb
 
     def body(_, carry):
-        x, y, th, de, v, c0, s0, sb0, cb0 = carry
-        de1 = jnp.clip(de + w * dt, -delta_max, delta_max)
-        sb1, cb1 = _side_slip(de1, ratio)
+        x, y, th, de, v, c0, s0, t0, sb0, cb0 = carry
+        raw = de + w * dt
+        de1 = jnp.clip(raw, -delta_max, delta_max)
+        t1 = jnp.where(raw > delta_max, tan_max, jnp.where(raw < -delta_max, -tan_max, (t0 + step_tan) / (1.0 - t0 * step_tan)))
+        sb1, cb1 = slip(t1)
         v1 = speed(v)
         x1, y1, th1, c1, s1 = _trapezoid_pose(x, y, th, v, v1, c0, s0, sb0, cb0, sb1, cb1, dt, lr)
-        return x1, y1, th1, de1, v1, c1, s1, sb1, cb1
+        return x1, y1, th1, de1, v1, c1, s1, t1, sb1, cb1
 
-    x, y, th, de, v, *_ = jax.lax.fori_loop(0, n_steps, body, (x, y, th, de, v, c, s, *_side_slip(de, ratio)))
+    t = fm.tan(de)
+    x, y, th, de, v, *_ = jax.lax.fori_loop(0, n_steps, body, (x, y, th, de, v, c, s, t, *slip(t)))
     return jnp.stack([x, y, th, de, v], axis=-1)
 
 
