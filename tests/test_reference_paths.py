@@ -203,3 +203,15 @@ def test_normative_probability_never_exceeds_the_lazy_bound():
             num = numeric(resolve("published", "full", {"prediction": {"marginal_level": marginal, "violation_factor": factor}},
                                   sc.driver_overrides))
             assert float(jnp.max(p_n(num, states))) <= pred_mod.P_N_MAX
+
+
+@pytest.mark.parametrize("ego0", [[0.0, 0.0, 0.0, 0.0, 15.0], [3.0, -1.0, 0.4, 0.2, 2.0]])
+def test_ego_rollout_by_light_scans_equals_bicycle_steps(monkeypatch, published, ego0):
+    """Policies reaching the acceleration, steering-rate and steering-angle limits and stopping
+    the car: the rearranged roll-out equals the scan of bicycle steps."""
+    rng = np.random.default_rng(11)
+    pols = jnp.asarray(rng.normal(size=(60, 30, 2)) * np.array([6.0, 0.8]))
+    num = numeric(published)
+    fast, ref = _both(monkeypatch, prefs, lambda: prefs.ego_rollout(num, 0.2, jnp.asarray(ego0), pols))
+    assert fast.shape == (60, 30, 5)
+    np.testing.assert_allclose(fast, ref, rtol=1e-12, atol=1e-12)

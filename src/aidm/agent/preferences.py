@@ -26,22 +26,59 @@ import jax.numpy as jnp
 
 from aidm.agent.perception import looming
 from aidm.fastmath import REFERENCE_PATHS, running_min_mean_sum, sincos
-from aidm.world.vehicle import bicycle_step, lateral_acceleration
+from aidm.world.vehicle import _side_slip, bicycle_step, lateral_acceleration
 
 COMPONENTS = ("speed", "effort", "steering", "lateral", "heading", "gaze", "collision_safety", "epistemic")
 
 
 def ego_rollout(num, dt, ego0, policies):
-    """(M, H, 5) ego states after each action of (M, H, 2) policies from ego0 (5,)."""
+    """(M, H, 5) ego states after each action of (M, H, 2) policies from ego0 (5,).
+
+    The same numbers as H calls of ``bicycle_step`` (tested to 1e-12), arranged so that only
+    cheap additions are sequential: the speed and steering-angle recursions (clipped) run in
+    one light scan, the side slip and heading trigonometry of all (M, H) states are then
+    evaluated at once, and heading and position are accumulated by further light scans. A
+    scan of whole bicycle steps costs ~4 ms per 100 policies on XLA-CPU (30 dependent steps of
+    small kernels), a large share of a CEM iteration.
+    """
     vp = num.vehicle
+    if REFERENCE_PATHS:  # the plain loop of bicycle steps
+        def step(state, action):
+            nxt, _ = bicycle_step(state, action, dt, vp.lf, vp.lr, vp.a_max, vp.w_max, vp.delta_max, vp.v_max)
+            return nxt, nxt
 
-    def body(state, action):
-        nxt, _ = bicycle_step(state, action, dt, vp.lf, vp.lr, vp.a_max, vp.w_max, vp.delta_max, vp.v_max)
-        return nxt, nxt
+        start = jnp.broadcast_to(ego0, policies.shape[:1] + (5,))
+        _, traj = jax.lax.scan(step, start, jnp.swapaxes(policies, 0, 1), unroll=5)
+        return jnp.swapaxes(traj, 0, 1)
+    m = policies.shape[0]
+    lr, ratio = vp.lr, vp.lr / (vp.lf + vp.lr)
+    a = jnp.clip(policies[..., 0], -vp.a_max, vp.a_max).T  # (H, M)
+    w = jnp.clip(policies[..., 1], -vp.w_max, vp.w_max).T
 
-    start = jnp.broadcast_to(ego0, policies.shape[:1] + (5,))
-    _, traj = jax.lax.scan(body, start, jnp.swapaxes(policies, 0, 1), unroll=5)
-    return jnp.swapaxes(traj, 0, 1)
+    def speed_and_angle(carry, aw):
+        v, de = carry
+        a_eff = jnp.maximum(aw[0], -v / dt)  # never reverse (as bicycle_step)
+        v1 = jnp.clip(v + a_eff * dt, 0.0, vp.v_max)
+        de1 = jnp.clip(de + aw[1] * dt, -vp.delta_max, vp.delta_max)
+        return (v1, de1), (v1, de1)
+
+    v0, de0 = jnp.broadcast_to(ego0[4], (m,)), jnp.broadcast_to(ego0[3], (m,))
+    _, (v, de) = jax.lax.scan(speed_and_angle, (v0, de0), (a, w))
+    v_all, de_all = jnp.concatenate([v0[None], v]), jnp.concatenate([de0[None], de])  # (H + 1, M)
+    sb, cb = _side_slip(de_all, ratio)
+    d_th = 0.5 * dt * (v_all[:-1] * sb[:-1] + v_all[1:] * sb[1:]) / lr
+
+    def accumulate(total, step):
+        total = total + step
+        return total, total
+
+    _, th = jax.lax.scan(accumulate, jnp.broadcast_to(ego0[2], (m,)), d_th)
+    th_all = jnp.concatenate([jnp.broadcast_to(ego0[2], (m,))[None], th])
+    s, c = sincos(th_all)
+    d_x = 0.5 * dt * (v_all[:-1] * (c[:-1] * cb[:-1] - s[:-1] * sb[:-1]) + v_all[1:] * (c[1:] * cb[1:] - s[1:] * sb[1:]))
+    d_y = 0.5 * dt * (v_all[:-1] * (s[:-1] * cb[:-1] + c[:-1] * sb[:-1]) + v_all[1:] * (s[1:] * cb[1:] + c[1:] * sb[1:]))
+    _, xy = jax.lax.scan(accumulate, jnp.broadcast_to(ego0[:2], (m, 2)), jnp.stack([d_x, d_y], -1))
+    return jnp.stack([xy[..., 0], xy[..., 1], th, de, v], axis=-1).swapaxes(0, 1)
 
 
 def lane_cost(num, road, y):
