@@ -13,8 +13,8 @@ H_n-step projection, which is most of the tournament's cost, is computed only wh
 change the draw. Every ``p_n`` is at most 1, so ``w_k <= min(p_n(now), hm(p_n(next), 1))``
 bounds each score before its projection is known; the candidate with the best bound is
 projected first, and it wins if its exact score beats every other candidate's bound;
-otherwise that particle's 32 candidates are all projected. The winner is the same candidate the full evaluation picks (equal scores aside,
-which continuous Gumbel noise makes a probability-zero event); ``AIDM_REFERENCE_PATHS=1``
+otherwise that particle's 32 candidates are all projected. The winner is the same candidate
+the full evaluation picks (equal scores go to the full evaluation); ``AIDM_REFERENCE_PATHS=1``
 computes every projection and calls ``jax.random.categorical``, and
 tests/test_reference_paths.py checks the two give identical draws.
 
@@ -22,7 +22,6 @@ OV arrays are (..., 7): ``x, y, theta, delta, v, a, omega`` with backward-lookin
 """
 
 from __future__ import annotations
-
 
 import jax
 import jax.numpy as jnp
@@ -36,6 +35,8 @@ from aidm.world.vehicle import bicycle_step, roll_held_controls
 #: their norm (the oncoming lane with held steering rate) most particles do, and the cost
 #: approaches the full evaluation.
 LAZY_BATCH = 8
+#: Best-bound candidates projected for every particle before the full fallback (1 measured
+#: fastest in the front-to-rear and lateral-incursion predictions, 2026-12-15).
 LAZY_FIRST = 1
 
 #: Upper bound of every normative probability (each norm level is <= 1: the marginal and
@@ -69,11 +70,12 @@ def lazy_gumbel_argmax(gumbel, upper, exact_log_weight, first: int = LAZY_FIRST,
       exact_log_weight: ``f(rows (R,), cands (R, K)) -> (R, K)`` the exact ``log w`` of the
         candidates ``cands`` of the particles ``rows`` (``rows`` may hold the out-of-range
         index P as padding; its values are ignored).
+      first: best-bound candidates evaluated for every particle first.
       batch: particles per full evaluation.
 
     Returns:
-      (P,) int32: ``argmax(gumbel + log w, -1)``. The best-bound candidate wins when its exact
-      score beats every other bound (strictly, so equal scores go to the full evaluation and
+      (P,) int32: ``argmax(gumbel + log w, -1)``. The best of the ``first`` best-bound
+      candidates wins when its exact score beats every bound not evaluated (strictly, so equal scores go to the full evaluation and
       keep ``argmax``'s first-index rule); every other particle is evaluated in full.
     """
     p, m = upper.shape
