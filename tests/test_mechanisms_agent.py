@@ -697,6 +697,26 @@ def test_cem_finds_quadratic_optimum(num_published):
     assert comp.shape == (8,)
 
 
+def test_cem_draws_each_iteration_from_its_own_key(num_published):
+    """The CEM draws every iteration's normals before the loop; the result equals a plain
+    loop that draws them inside each iteration from the same keys."""
+    iterations, m, n_elite = 6, 200, 20
+    key = jax.random.key(4)
+    pol, g, _ = _cem(iterations)(num_published, key, _toy_eval, jnp.zeros((H_CEM, 2)), _sd0(H_CEM))
+    mean, sd, best_g, best = jnp.zeros((H_CEM, 2)), _sd0(H_CEM), np.inf, None
+    for k in jax.random.split(key, iterations):
+        raw = mean + sd * jax.random.normal(k, (m, H_CEM, 2))
+        raw = jnp.stack([jnp.clip(raw[..., 0], -8.0, 8.0), jnp.clip(raw[..., 1], -1.22, 1.22)], -1)
+        cost = _toy_eval(raw)[0]
+        elite = raw[jnp.argsort(cost)[:n_elite]]
+        mean, sd = elite.mean(0), elite.std(0)
+        i = int(jnp.argmin(cost))
+        if float(cost[i]) < best_g:
+            best_g, best = float(cost[i]), np.asarray(raw[i])
+    np.testing.assert_allclose(np.asarray(pol), best, rtol=1e-12, atol=1e-12)
+    assert float(g) == pytest.approx(best_g, rel=1e-12)
+
+
 def test_cem_single_step_respects_action_limits(num_published):
     # one decision (T = 1, as the extension's last action); optimum outside the box: CEM
     # returns the clipped corner (|a| <= 8, |omega| <= 1.22)

@@ -188,6 +188,32 @@ def test_lazy_tournament_draws_the_same_particles_as_the_full_draw(monkeypatch, 
     np.testing.assert_allclose(fast, ref, rtol=1e-12, atol=1e-9)
 
 
+@pytest.mark.parametrize("scenario", ["front-to-rear", "lateral-incursion"])
+def test_prediction_draws_each_step_from_its_own_key(scenario):
+    """The prediction draws all its steps' random numbers before the loop; the trajectories
+    equal a loop of transitions that draw inside each step from the same keys (to rounding:
+    XLA may contract the noise scaling into a fused multiply-add differently)."""
+    sc = build(scenario, **({"speed": 15.0, "gap": 1.5} if scenario == "front-to-rear" else {}))
+    num = numeric(resolve("published", "full", None, sc.driver_overrides))
+    p_n = make_normative_probability(sc.other_norms)
+    o = sc.other
+    ov = jnp.tile(jnp.array([o.x, o.y, o.theta, o.delta, o.v, 0.0, 0.0]), (75, 1))
+    ov = ov.at[:, 5].add(jax.random.normal(jax.random.key(1), (75,)) * 0.3)
+    transition = make_transition(p_n, 32, 20, sc.dt)
+    key = jax.random.key(5)
+    batched = np.asarray(jax.jit(make_predict(transition, 30))(num, ov, key))
+
+    def in_loop(num, ov, key):
+        def body(state, k):
+            nxt = transition(num, state, k, num.prediction.noise_pred_fac)
+            return nxt, nxt
+
+        return jax.lax.scan(body, ov, jax.random.split(key, 30))[1]
+
+    looped = np.asarray(jax.jit(in_loop)(num, ov, key))
+    np.testing.assert_allclose(batched, looped, rtol=1e-12, atol=1e-9)
+
+
 def test_normative_probability_never_exceeds_the_lazy_bound():
     """The lazy draw bounds every p_n by prediction.P_N_MAX; every norm kind of every shipped
     scenario, at extreme parameter values, stays below it."""

@@ -24,9 +24,9 @@ def make_cem(n_policies: int, n_elite: int, iterations: int, elite_statistics: s
         vp = num.vehicle
         shape = (n_policies,) + mean0.shape
 
-        def body(carry, k):
+        def body(carry, unit):
             mean, sd, best_g, best_dec, best_comp = carry
-            raw = mean + sd * jax.random.normal(k, shape)
+            raw = mean + sd * unit
             raw = jnp.stack([jnp.clip(raw[..., 0], -vp.a_max, vp.a_max), jnp.clip(raw[..., 1], -vp.w_max, vp.w_max)], axis=-1)
             g, comps, dec = evaluate(raw)
             _, elite = jax.lax.top_k(-g, n_elite)
@@ -41,7 +41,10 @@ def make_cem(n_policies: int, n_elite: int, iterations: int, elite_statistics: s
             return (mean, sd, best_g, best_dec, best_comp), None
 
         init = (mean0, sd0, jnp.inf, mean0, jnp.zeros(8))
-        (_, _, g, dec, comp), _ = jax.lax.scan(body, init, jax.random.split(key, iterations))
+        # Every iteration's unit normals at once (each from its own key, the same numbers as
+        # drawing inside the loop, which costs more on XLA-CPU).
+        units = jax.vmap(lambda k: jax.random.normal(k, shape))(jax.random.split(key, iterations))
+        (_, _, g, dec, comp), _ = jax.lax.scan(body, init, units)
         return dec, g, comp
 
     return cem

@@ -133,11 +133,22 @@ def make_transition(p_n, n_norm: int, norm_horizon: int, dt: float, projection: 
         return roll_held_controls(nxt5, ctrl[..., 0], omega, norm_horizon - 1, dt, vp.lf, vp.lr, vp.a_max,
                                   vp.w_max, vp.delta_max, vp.v_max)
 
-    def transition(num, ov, key, scale):
+    def draws(key, batch_shape):
+        """The tournament's random numbers for one transition of particles ``batch_shape``:
+        unit normal candidate noise (..., M_n, 2) and the draw's Gumbel noise (..., M_n)."""
         k_noise, k_pick = jax.random.split(key)
+        eps = jax.random.normal(k_noise, batch_shape + (n_norm, 2))
+        gumbel = jax.random.gumbel(k_pick, batch_shape + (n_norm,)) if n_norm > 1 else None
+        return eps, gumbel
+
+    def transition(num, ov, key, scale, pre_drawn=None):
+        """One tournament step of ``ov`` (..., 7). ``pre_drawn`` = ``draws(key, ...)`` computed
+        earlier (the prediction draws all its steps at once, which is cheaper on XLA-CPU
+        than drawing inside the loop and gives the same numbers)."""
         vp = num.vehicle
+        unit_eps, gumbel = draws(key, ov.shape[:-1]) if pre_drawn is None else pre_drawn
         sd = jnp.stack([num.prediction.a_sd_model, num.prediction.w_sd_model]) * scale
-        eps = jax.random.normal(k_noise, ov.shape[:-1] + (n_norm, 2)) * sd
+        eps = unit_eps * sd
         ctrl = ov[..., None, 5:7] + eps
         ctrl = jnp.stack([jnp.clip(ctrl[..., 0], -vp.a_max, vp.a_max), jnp.clip(ctrl[..., 1], -vp.w_max, vp.w_max)], -1)
         state5 = jnp.broadcast_to(ov[..., None, :5], ctrl.shape[:-1] + (5,))
@@ -149,13 +160,13 @@ def make_transition(p_n, n_norm: int, norm_horizon: int, dt: float, projection: 
         w_next = p_n(num, nxt5)
         if REFERENCE_PATHS:  # every projection, then the library's draw
             log_w = _log_weight(w_now, w_next, p_n(num, project(num, nxt5, ctrl)))
-            idx = jax.random.categorical(k_pick, log_w, axis=-1)
+            idx = jax.random.categorical(jax.random.split(key)[1], log_w, axis=-1)
         else:
             batch_shape = w_next.shape[:-1]
             flat = lambda a: a.reshape((-1, n_norm) + a.shape[len(batch_shape) + 1:])  # noqa: E731
             nxt_f, ctrl_f, w_next_f = flat(nxt5), flat(ctrl), flat(w_next)
             w_now_f = w_now.reshape(-1, 1)
-            gumbel = jax.random.gumbel(k_pick, w_next.shape, w_next.dtype).reshape(-1, n_norm)  # what categorical draws
+            gumbel = gumbel.reshape(-1, n_norm)  # the noise jax.random.categorical adds
             upper = gumbel + _log_weight(w_now_f, w_next_f, P_N_MAX)
 
             def exact(rows, cands):
@@ -167,6 +178,7 @@ def make_transition(p_n, n_norm: int, norm_horizon: int, dt: float, projection: 
         pick = idx[..., None]
         return with_controls(_take(state5, pick), _take(nxt5, pick), _take(a_eff, pick))[..., 0, :]
 
+    transition.draws = draws
     return transition
 
 
@@ -175,12 +187,24 @@ def make_predict(transition, horizon: int):
 
     def predict(num, ov, key):
         keys = jax.random.split(key, horizon)
+        scale = num.prediction.noise_pred_fac
+        if REFERENCE_PATHS or not hasattr(transition, "draws"):  # draw inside every step
+            def body(state, k):
+                nxt = transition(num, state, k, scale)
+                return nxt, nxt
 
-        def body(state, k):
-            nxt = transition(num, state, k, num.prediction.noise_pred_fac)
+            _, traj = jax.lax.scan(body, ov, keys)
+            return traj
+        # Every step's random numbers at once (the same numbers: each step's come from its own
+        # key), then the steps.
+        drawn = jax.vmap(lambda k: transition.draws(k, ov.shape[:-1]))(keys)
+
+        def body(state, xs):
+            k, pre = xs
+            nxt = transition(num, state, k, scale, pre)
             return nxt, nxt
 
-        _, traj = jax.lax.scan(body, ov, keys)
+        _, traj = jax.lax.scan(body, ov, (keys, drawn))
         return traj
 
     return predict
