@@ -1,4 +1,10 @@
-"""Issue 5 equivalence, statistical form: optimised hot path against ``AIDM_REFERENCE_PATHS=1``.
+"""Issue 5 equivalence, statistical form: optimised hot path against a baseline.
+
+The baseline is ``AIDM_REFERENCE_PATHS=1`` (the plain formulas, ~20x slower: about 3.5 h for
+the whole comparison on 2 cores) or, with ``--baseline-tree PATH``, the code of another source
+tree (a ``git worktree`` of the commit before the optimisations), whose own scripts are run
+with ``PYTHONPATH=PATH/src``. Baseline tables already in <out>/reference/ are reused (the grid
+is resumable), so a baseline run kept from earlier can be copied there.
 
 The strict check (``scripts/equivalence.py``: one seed per case, every true state within 1e-9)
 fails wherever a late near-tie of the CEM argmin flips on a rounding-level difference. The
@@ -33,17 +39,21 @@ from pathlib import Path
 HERE = Path(__file__).resolve().parent
 
 
-def _run(mode: str, out: Path, workers: int, f2r_seeds: int, lateral_seeds: int) -> None:
+def _run(mode: str, out: Path, workers: int, f2r_seeds: int, lateral_seeds: int, baseline_tree: Path | None = None) -> None:
     env = dict(os.environ)
     env.pop("AIDM_REFERENCE_PATHS", None)
-    if mode == "reference":
+    scripts = HERE
+    if mode == "reference" and baseline_tree is None:
         env["AIDM_REFERENCE_PATHS"] = "1"
+    elif mode == "reference":
+        scripts = baseline_tree / "scripts"
+        env["PYTHONPATH"] = os.pathsep.join([str(baseline_tree / "src")] + [x for x in [env.get("PYTHONPATH")] if x])
     target = out / mode
-    grid = [sys.executable, str(HERE / "front_to_rear_grid.py"), "--seeds", str(f2r_seeds), "--workers", str(workers),
+    grid = [sys.executable, str(scripts / "front_to_rear_grid.py"), "--seeds", str(f2r_seeds), "--workers", str(workers),
             "--out", str(target)]
     subprocess.run(grid, check=True, env=env)
     if not (target / "lateral.csv").exists():
-        lateral = [sys.executable, str(HERE / "scenario_acceptance.py"), "--block", "lateral", "--seeds", str(lateral_seeds),
+        lateral = [sys.executable, str(scripts / "scenario_acceptance.py"), "--block", "lateral", "--seeds", str(lateral_seeds),
                    "--workers", str(workers), "--out", str(target)]
         subprocess.run(lateral, check=True, env=env)
 
@@ -105,9 +115,10 @@ def median_differences(pairs, cond, field):
     return [(c, statistics.median(x) if x else None, statistics.median(y) if y else None) for c, (x, y) in sorted(groups.items())]
 
 
-def compare(out: Path, alpha: float) -> int:
+def compare(out: Path, alpha: float, baseline: str = "AIDM_REFERENCE_PATHS=1") -> int:
     read = lambda p: list(csv.DictReader(open(p)))  # noqa: E731
-    lines = ["# Statistical equivalence: optimised vs AIDM_REFERENCE_PATHS=1", ""]
+    lines = [f"# Statistical equivalence: optimised vs {baseline}", "",
+             "Columns headed 'reference' are the baseline.", ""]
     rejected = []
     blocks = [
         ("front-to-rear", "front_to_rear_runs_full.csv", lambda r: (float(r["speed"]), float(r["gap"]), int(r["seed"])),
@@ -151,13 +162,18 @@ def main():
     ap.add_argument("--lateral-seeds", type=int, default=16)
     ap.add_argument("--out", default="results/equivalence_stat")
     ap.add_argument("--alpha", type=float, default=0.05)
+    ap.add_argument("--baseline-tree", type=Path, default=None,
+                    help="source tree (git worktree) whose code is the baseline, instead of AIDM_REFERENCE_PATHS=1")
+    ap.add_argument("--baseline-label", default=None, help="how the report names the baseline")
     ap.add_argument("--compare-only", action="store_true")
     args = ap.parse_args()
     out = Path(args.out)
+    tree = args.baseline_tree.resolve() if args.baseline_tree else None
     if not args.compare_only:
         for mode in ("optimised", "reference"):
-            _run(mode, out, args.workers, args.f2r_seeds, args.lateral_seeds)
-    sys.exit(compare(out, args.alpha))
+            _run(mode, out, args.workers, args.f2r_seeds, args.lateral_seeds, tree)
+    label = args.baseline_label or (f"the code of {tree}" if tree else "AIDM_REFERENCE_PATHS=1")
+    sys.exit(compare(out, args.alpha, label))
 
 
 if __name__ == "__main__":

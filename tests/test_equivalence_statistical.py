@@ -66,3 +66,22 @@ def test_mcnemar_and_wilcoxon_on_small_tables():
     table = eq.mcnemar_by_class(pairs, "o")
     assert table["a"][:4] == (2, 1, 1, 0) and table["b"][:4] == (0, 1, 0, 1)
     assert eq.wilcoxon_paired(pairs, "t") == (1, 0, 0.0, 1.0)  # only the first pair has both values
+
+
+def test_baseline_tree_runs_that_trees_scripts_without_reference_paths(tmp_path, monkeypatch):
+    """--baseline-tree: the baseline side runs the other tree's scripts on its own sources
+    (PYTHONPATH), not AIDM_REFERENCE_PATHS; the report names the baseline."""
+    calls = []
+    monkeypatch.setattr(eq.subprocess, "run", lambda cmd, check, env: calls.append((cmd, env)))
+    tree = tmp_path / "before"
+    eq._run("reference", tmp_path / "out", 2, 8, 16, tree)
+    eq._run("optimised", tmp_path / "out", 2, 8, 16, tree)
+    (ref_grid, ref_env), (ref_lat, _), (opt_grid, opt_env), _ = calls
+    assert ref_grid[1] == str(tree / "scripts" / "front_to_rear_grid.py") and ref_lat[1] == str(tree / "scripts" / "scenario_acceptance.py")
+    assert ref_env["PYTHONPATH"].split(eq.os.pathsep)[0] == str(tree / "src") and "AIDM_REFERENCE_PATHS" not in ref_env
+    assert opt_grid[1] == str(eq.HERE / "front_to_rear_grid.py") and "AIDM_REFERENCE_PATHS" not in opt_env
+    eq._run("reference", tmp_path / "out2", 2, 8, 16, None)
+    assert calls[-1][1]["AIDM_REFERENCE_PATHS"] == "1"
+    _setup(tmp_path, {})
+    eq.compare(tmp_path, 0.05, "the code of abc123")
+    assert "optimised vs the code of abc123" in (tmp_path / "equivalence_statistical.md").read_text()
