@@ -228,6 +228,29 @@ def test_threshold_subthreshold_particle_prediction(num_published, dx, v_c):
         assert m[7] == pytest.approx(D_WIDTH * (a_ego - a_ov) / den, rel=1e-12)
 
 
+def test_subthreshold_ddphi_sd_in_angle_or_acceleration_space(num_published):
+    """'angle': one sd at every distance, so the lead-acceleration spread it allows grows as
+    D/d; 'acceleration': subthreshold_accel_sd at every distance once mapped back by D/d.
+    The particle's distance sets the sd (here through perceive, centre distance dx)."""
+    from aidm.agent.perception import subthreshold_ddphi_sd
+
+    p = num_published.perception
+    for dx, v_c in _SUB:
+        s, den = _sub_case(dx, v_c)
+        _, sd_angle, _ = _perc(num_published, s, a_ego=0.0, observation=False, ddphi_mode="zero")
+        assert sd_angle[7] == pytest.approx(float(p.subthreshold_ddphi_sd))
+        # the ego is at x = 0, the OV's centre at dx: lon = dx
+        got = float(subthreshold_ddphi_sd(num_published, jnp.asarray(dx), D_WIDTH, "acceleration"))
+        assert got * den / D_WIDTH == pytest.approx(float(p.subthreshold_accel_sd), rel=1e-12)
+        _, sd_acc = jax.jit(lambda s, num: perceive(s, 0.0, num, D_WIDTH, True, True, sd_space="acceleration"))(s, num_published)
+        assert float(sd_acc[7]) == pytest.approx(got, rel=1e-12)
+    # the calibrated angle-space sd and the 0.2 m/s^2 spread agree at the 15 m/s, 1.5 s distance
+    d26 = 26.7**2 + D_WIDTH**2 / 4
+    assert float(p.subthreshold_ddphi_sd) * d26 / D_WIDTH == pytest.approx(0.2, rel=0.05)
+    with pytest.raises(ValueError, match="subthreshold_ddphi_sd_space"):
+        subthreshold_ddphi_sd(num_published, jnp.asarray(10.0), D_WIDTH, "distance")
+
+
 @pytest.mark.parametrize("observation", [True, False])
 @pytest.mark.parametrize("dx,v_c,a_ov,a_ego", [(30.0, 2.0, -3.0, 0.0), (60.0, 6.0, 0.0, -1.0), (15.0, -1.0, 2.0, 0.5), (10.0, 3.0, -6.0, -2.0)])
 def test_threshold_passes_true_values_above(num_published, dx, v_c, a_ov, a_ego, observation):

@@ -35,7 +35,8 @@ def bandwidth_factor(var, n: int, degenerate: float, rule: str):
     return (4.0 / (d + 2)) ** (1.0 / (d + 4)) * n ** (-1.0 / (d + 4))
 
 
-def make_update(transition, dt: float, n: int, use_looming: bool, rule: str, ddphi_mode: str = "zero-velocity"):
+def make_update(transition, dt: float, n: int, use_looming: bool, rule: str, ddphi_mode: str = "zero-velocity",
+                sd_space: str = "angle"):
     """Build ``update(num, particles, obs, prev_action, key) -> (particles, diagnostics)``."""
 
     def update(num, particles, obs, prev_action, key):
@@ -56,7 +57,7 @@ def make_update(transition, dt: float, n: int, use_looming: bool, rule: str, ddp
         o, _ = perceive(obs, a_ego, num, width, use_looming, applicable, observation=True)
 
         def predicted(s):
-            return perceive(s, a_ego, num, width, use_looming, applicable, ddphi_mode=ddphi_mode)
+            return perceive(s, a_ego, num, width, use_looming, applicable, ddphi_mode=ddphi_mode, sd_space=sd_space)
 
         means, sds = jax.vmap(predicted)(prior)
         jac = jax.vmap(jax.jacfwd(lambda s: predicted(s)[0]))(prior)  # (N, 12, 12)

@@ -89,7 +89,7 @@ def _build(params: DriverParams, road, norms, dt: float):
     p_n = make_normative_probability(norms)
     transition = make_transition(p_n, params.prediction.n_norm, params.prediction.norm_horizon, dt, params.prediction.norm_projection)
     predict = make_predict(transition, horizon)
-    update = make_update(transition, dt, n, pe.looming, be.bandwidth_rule, pe.subthreshold_ddphi_mode)
+    update = make_update(transition, dt, n, pe.looming, be.bandwidth_rule, pe.subthreshold_ddphi_mode, pe.subthreshold_ddphi_sd_space)
     pragmatic = make_pragmatic(
         dt, road, pr.inverse_tau_one_sided, pr.effort_total_acceleration, pr.lane_change_bookkeeping,
         pr.heading_penalty, pr.collision_running_min, pr.severity_form, pr.aborted_min_steps, pr.linger_free_steps,

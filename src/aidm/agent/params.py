@@ -39,6 +39,14 @@ class PerceptionParams(StrictModel):
         "zero-velocity", "-", "Paper Methods (our reading; NOT FOUND)",
         "below threshold a particle's predicted ddphi is its value at zero relative velocity, d a_c/D ('zero-velocity'), or 0 ('zero'); the observation's is always 0")
     subthreshold_ddphi_sd: float = param(5e-4, "rad/s^2", "calibrated (NOT FOUND): 0.2 m/s^2 belief spread at 26.7 m", "sd of the ddphi channel below threshold (absolute)", gt=0)
+    subthreshold_ddphi_sd_space: Literal["angle", "acceleration"] = param(
+        "angle", "-", "our choice (NOT FOUND)",
+        "below threshold the ddphi sd is subthreshold_ddphi_sd at every distance ('angle', the paper's constant-in-angle-space noise) "
+        "or subthreshold_accel_sd mapped to angle space at the particle's distance, d/(dx^2 + d^2/4) x it ('acceleration': the same "
+        "believed lead-acceleration spread at every distance)")
+    subthreshold_accel_sd: float = param(
+        0.2, "m/s^2", "Review (spec/model.md §5.5: spread at 15 m/s, 1.5 s)",
+        "lead-acceleration sd below threshold with subthreshold_ddphi_sd_space = 'acceleration'", gt=0)
     ego_lateral_clamp_sd: float = param(1e-6, "m, rad", "Code", "ego y, theta, delta sd in the planning layout", gt=0)
     world_noise_factor: float = param(0.001, "-", "Code (Decoder_true)", "true-world noise = assumed x this", ge=0)
 

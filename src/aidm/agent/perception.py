@@ -73,7 +73,24 @@ def looming_applicable(s, num, width):
     return (lon > 0) & (jnp.abs(lat) < num.perception.perception_gate_widths * width)
 
 
-def perceive(s, a_ego, num, width, use_looming: bool, applicable, observation: bool = False, ddphi_mode: str = "zero-velocity"):
+def subthreshold_ddphi_sd(num, lon, width, sd_space: str = "angle"):
+    """sd [rad/s^2] of the ddphi channel below the looming threshold at distance ``lon`` [m] (...).
+
+    'angle': ``subthreshold_ddphi_sd`` at every distance, so the lead-acceleration spread it
+    allows grows as (lon^2 + d^2/4)/d (0.025 m/s^2 at 9 m, 0.21 at 27 m, 2.4 at 92 m).
+    'acceleration': ``subthreshold_accel_sd`` (m/s^2) mapped to angle space at the distance,
+    ``d a_sd / (lon^2 + d^2/4)``, the same spread at every distance.
+    """
+    p = num.perception
+    if sd_space == "angle":
+        return jnp.broadcast_to(p.subthreshold_ddphi_sd, jnp.shape(lon))
+    if sd_space != "acceleration":
+        raise ValueError(f"unknown subthreshold_ddphi_sd_space {sd_space!r}")
+    return width * p.subthreshold_accel_sd / (jnp.maximum(lon, 1e-3) ** 2 + width**2 / 4)
+
+
+def perceive(s, a_ego, num, width, use_looming: bool, applicable, observation: bool = False, ddphi_mode: str = "zero-velocity",
+             sd_space: str = "angle"):
     """Mean and sd of the perception-layout observation of state ``s``.
 
     Args:
@@ -85,6 +102,7 @@ def perceive(s, a_ego, num, width, use_looming: bool, applicable, observation: b
         dphi and ddphi become 0: nothing about the relative motion is perceived), False for a
         particle's predicted observation (below threshold dphi -> 0 and ddphi -> its value at
         zero relative velocity, d a_c / D, with ``ddphi_mode`` 'zero-velocity', or 0 with 'zero').
+      sd_space: static, :func:`subthreshold_ddphi_sd`.
     Returns:
       mean (12,), sd (12,).
     """
@@ -103,7 +121,7 @@ def perceive(s, a_ego, num, width, use_looming: bool, applicable, observation: b
     ddphi_m = jnp.where(below, ddphi_sub, ddphi)
     f = p.noise_factor
     sd_dphi = jnp.where(below, p.subthreshold_dphi_sd_factor * p.looming_threshold, p.dphi_sd * f)
-    sd_ddphi = jnp.where(below, p.subthreshold_ddphi_sd, p.ddphi_sd * f)
+    sd_ddphi = jnp.where(below, subthreshold_ddphi_sd(num, lon, width, sd_space), p.ddphi_sd * f)
     loom_mean = jnp.concatenate([s[L.EGO], jnp.stack([phi, dphi_m, ddphi_m]), s[jnp.array([L.OV_Y, L.OV_TH, L.OV_DE, L.OV_W])]])
     loom_sd = jnp.concatenate([
         sd_state[L.EGO],

@@ -44,7 +44,8 @@ def profile_step(params: DriverParams, scenario, repeats: int = 7) -> dict[str, 
     p_n = make_normative_probability(scenario.other_norms)
     transition = make_transition(p_n, pp.n_norm, pp.norm_horizon, dt, pp.norm_projection)
     predict = jax.jit(make_predict(transition, h))
-    update = jax.jit(make_update(transition, dt, n, params.perception.looming, params.belief.bandwidth_rule, params.perception.subthreshold_ddphi_mode))
+    update = jax.jit(make_update(transition, dt, n, params.perception.looming, params.belief.bandwidth_rule, params.perception.subthreshold_ddphi_mode,
+                                    params.perception.subthreshold_ddphi_sd_space))
     prag = make_pragmatic(dt, scenario.road, pr.inverse_tau_one_sided, pr.effort_total_acceleration, pr.lane_change_bookkeeping,
                           pr.heading_penalty, pr.collision_running_min, pr.severity_form, pr.aborted_min_steps, pr.linger_free_steps,
                           pr.collision_geometry)
