@@ -977,3 +977,16 @@ def test_planning_sds_clamp_ego_lateral(num_published):
     sd = np.asarray(planning_sds(num_published))
     assert sd[L.EGO_Y] == sd[L.EGO_TH] == sd[L.EGO_DE] == 1e-6
     np.testing.assert_allclose(sd[L.OV], np.asarray(state_sds(num_published))[L.OV])
+
+
+def test_profile_step_times_every_stage_with_the_drivers_own_parts(f2r):
+    """aidm bench --profile: every stage is timed (positive, finite) on the driver's model parts."""
+    from aidm.agent.profiling import profile_step
+    from conftest import tiny_params
+
+    out = profile_step(tiny_params(), f2r, repeats=1)
+    stages = {"belief_update", "prediction_tournament", "epistemic", "preferences_full_M_policies", "preferences_prefix",
+              "preferences_last_step_M", "cem_extend_estimate", "cem_replan_estimate",
+              "driver_prepare_update_predict_extend", "driver_replan"}
+    assert set(out) == stages
+    assert all(np.isfinite(v) and v > 0 for v in out.values())

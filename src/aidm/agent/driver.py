@@ -83,18 +83,37 @@ def _compiled(params: DriverParams, road, norms, dt: float):
     return _CACHE[key]
 
 
-def _build(params: DriverParams, road, norms, dt: float):
-    pl, pr, pe, be = params.planner, params.preferences, params.perception, params.belief
-    n, horizon = be.n_particles, params.prediction.horizon
+class ModelParts(NamedTuple):
+    """The driver's uncompiled building blocks for one static configuration (shared by the
+    driver's compiled stages and ``aidm.agent.profiling``)."""
+
+    transition: object  # make_transition(...)
+    predict: object  # make_predict(...)
+    update: object  # make_update(...)
+    pragmatic: object  # make_pragmatic(...)
+
+
+def model_parts(params: DriverParams, road, norms, dt: float) -> ModelParts:
+    pp, pr, pe, be = params.prediction, params.preferences, params.perception, params.belief
     p_n = make_normative_probability(norms)
-    transition = make_transition(p_n, params.prediction.n_norm, params.prediction.norm_horizon, dt, params.prediction.norm_projection)
-    predict = make_predict(transition, horizon)
-    update = make_update(transition, dt, n, pe.looming, be.bandwidth_rule, pe.subthreshold_ddphi_mode, pe.subthreshold_ddphi_sd_space)
-    pragmatic = make_pragmatic(
-        dt, road, pr.inverse_tau_one_sided, pr.effort_total_acceleration, pr.lane_change_bookkeeping,
-        pr.heading_penalty, pr.collision_running_min, pr.severity_form, pr.aborted_min_steps, pr.linger_free_steps,
-        pr.collision_geometry,
+    transition = make_transition(p_n, pp.n_norm, pp.norm_horizon, dt, pp.norm_projection)
+    return ModelParts(
+        transition=transition,
+        predict=make_predict(transition, pp.horizon),
+        update=make_update(transition, dt, be.n_particles, pe.looming, be.bandwidth_rule, pe.subthreshold_ddphi_mode,
+                           pe.subthreshold_ddphi_sd_space),
+        pragmatic=make_pragmatic(
+            dt, road, pr.inverse_tau_one_sided, pr.effort_total_acceleration, pr.lane_change_bookkeeping,
+            pr.heading_penalty, pr.collision_running_min, pr.severity_form, pr.aborted_min_steps, pr.linger_free_steps,
+            pr.collision_geometry,
+        ),
     )
+
+
+def _build(params: DriverParams, road, norms, dt: float):
+    pl = params.planner
+    n, horizon = params.belief.n_particles, params.prediction.horizon
+    _, predict, update, pragmatic = model_parts(params, road, norms, dt)
     n_elite = _n_elite(params)
     cem_extend = make_cem(pl.n_policies, n_elite, pl.iterations_extend, pl.elite_statistics)
     cem_replan = make_cem(pl.n_policies, n_elite, pl.iterations_replan, pl.elite_statistics)

@@ -183,12 +183,13 @@ def make_transition(p_n, n_norm: int, norm_horizon: int, dt: float, projection: 
 
 
 def make_predict(transition, horizon: int):
-    """Build ``predict(num, ov (N, 7), key) -> (H, N, 7)`` (OV states at t+1 .. t+H)."""
+    """Build ``predict(num, ov (N, 7), key) -> (H, N, 7)`` (OV states at t+1 .. t+H) from a
+    ``transition`` of :func:`make_transition` (it uses its ``draws``)."""
 
     def predict(num, ov, key):
         keys = jax.random.split(key, horizon)
         scale = num.prediction.noise_pred_fac
-        if REFERENCE_PATHS or not hasattr(transition, "draws"):  # draw inside every step
+        if REFERENCE_PATHS:  # draw inside every step
             def body(state, k):
                 nxt = transition(num, state, k, scale)
                 return nxt, nxt

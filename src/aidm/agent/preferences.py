@@ -26,7 +26,7 @@ import jax.numpy as jnp
 
 from aidm.agent.perception import looming
 from aidm.fastmath import REFERENCE_PATHS, running_min_mean_sum, sincos
-from aidm.world.vehicle import _side_slip, bicycle_step, lateral_acceleration
+from aidm.world.vehicle import bicycle_step, lateral_acceleration, side_slip
 
 COMPONENTS = ("speed", "effort", "steering", "lateral", "heading", "gaze", "collision_safety", "epistemic")
 
@@ -65,7 +65,7 @@ def ego_rollout(num, dt, ego0, policies):
     v0, de0 = jnp.broadcast_to(ego0[4], (m,)), jnp.broadcast_to(ego0[3], (m,))
     _, (v, de) = jax.lax.scan(speed_and_angle, (v0, de0), (a, w))
     v_all, de_all = jnp.concatenate([v0[None], v]), jnp.concatenate([de0[None], de])  # (H + 1, M)
-    sb, cb = _side_slip(de_all, ratio)
+    sb, cb = side_slip(de_all, ratio)
     d_th = 0.5 * dt * (v_all[:-1] * sb[:-1] + v_all[1:] * sb[1:]) / lr
 
     def accumulate(total, step):

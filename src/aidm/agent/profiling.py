@@ -15,15 +15,12 @@ import jax.numpy as jnp
 import numpy as np
 
 from aidm.agent import layout as L
-from aidm.agent.belief import make_update
 from aidm.agent.bundle import numeric
-from aidm.agent.driver import Driver
+from aidm.agent.driver import Driver, model_parts
 from aidm.agent.epistemic import epistemic_per_step
-from aidm.agent.norms import make_normative_probability
 from aidm.agent.params import DriverParams
 from aidm.agent.perception import planning_sds
-from aidm.agent.prediction import make_predict, make_transition
-from aidm.agent.preferences import shared_terms, make_pragmatic
+from aidm.agent.preferences import shared_terms
 
 
 def _median_time(fn, *args, repeats: int = 7) -> float:
@@ -39,16 +36,10 @@ def _median_time(fn, *args, repeats: int = 7) -> float:
 def profile_step(params: DriverParams, scenario, repeats: int = 7) -> dict[str, float]:
     """Median wall time [s] of each stage of one step, for ``scenario`` (its initial state)."""
     num = numeric(params)
-    pp, pr, pl = params.prediction, params.preferences, params.planner
-    dt, n, h = scenario.dt, params.belief.n_particles, pp.horizon
-    p_n = make_normative_probability(scenario.other_norms)
-    transition = make_transition(p_n, pp.n_norm, pp.norm_horizon, dt, pp.norm_projection)
-    predict = jax.jit(make_predict(transition, h))
-    update = jax.jit(make_update(transition, dt, n, params.perception.looming, params.belief.bandwidth_rule, params.perception.subthreshold_ddphi_mode,
-                                    params.perception.subthreshold_ddphi_sd_space))
-    prag = make_pragmatic(dt, scenario.road, pr.inverse_tau_one_sided, pr.effort_total_acceleration, pr.lane_change_bookkeeping,
-                          pr.heading_penalty, pr.collision_running_min, pr.severity_form, pr.aborted_min_steps, pr.linger_free_steps,
-                          pr.collision_geometry)
+    pl = params.planner
+    dt, n, h = scenario.dt, params.belief.n_particles, params.prediction.horizon
+    parts = model_parts(params, scenario.road, scenario.other_norms, dt)
+    predict, update, prag = jax.jit(parts.predict), jax.jit(parts.update), parts.pragmatic
     e, o = scenario.ego, scenario.other
     obs = jnp.array([e.x, e.y, e.theta, e.delta, e.v, o.x, o.y, o.theta, o.delta, o.v, 0.0, 0.0])
     key = jax.random.key(0)

@@ -38,11 +38,17 @@ class VehicleParams(StrictModel):
     v_max: float = param(60.0, "m/s", "our choice (TrackB value)", "speed limit", gt=0)
 
 
-def _side_slip(de, ratio):
-    """sin and cos of the side-slip angle beta = atan(ratio tan delta), algebraically (exact)."""
-    u = ratio * fm.tan(de)
+def side_slip_from_tan(tan_delta, ratio):
+    """sin and cos of the side-slip angle beta = atan(ratio tan delta) from tan delta,
+    algebraically (exact): u / sqrt(1 + u^2), 1 / sqrt(1 + u^2) with u = ratio tan delta."""
+    u = ratio * tan_delta
     cb = 1.0 / jnp.sqrt(1.0 + u * u)
     return u * cb, cb
+
+
+def side_slip(de, ratio):
+    """sin and cos of the side-slip angle of steering angles ``de`` [rad] (...)."""
+    return side_slip_from_tan(fm.tan(de), ratio)
 
 
 def _trapezoid_pose(x, y, th, v, v1, c0, s0, sb0, cb0, sb1, cb1, dt, lr):
@@ -83,8 +89,8 @@ def bicycle_step(state, control, dt, lf, lr, a_max, w_max, delta_max, v_max):
         y1 = y + 0.5 * dt * (v * jnp.sin(th + b0) + v1 * jnp.sin(th1 + b1))
         return jnp.stack([x1, y1, th1, de1, v1], axis=-1), a_eff
     # beta = atan(ratio tan delta): use sin/cos of beta algebraically (exact) instead of atan.
-    sb0, cb0 = _side_slip(de, ratio)
-    sb1, cb1 = _side_slip(de1, ratio)
+    sb0, cb0 = side_slip(de, ratio)
+    sb1, cb1 = side_slip(de1, ratio)
     s0, c0 = fm.sincos(th)
     x1, y1, th1, _, _ = _trapezoid_pose(x, y, th, v, v1, c0, s0, sb0, cb0, sb1, cb1, dt, lr)
     return jnp.stack([x1, y1, th1, de1, v1], axis=-1), a_eff
@@ -118,7 +124,7 @@ def roll_held_controls(state, accel, omega, n_steps, dt, lf, lr, a_max, w_max, d
     s, c = fm.sincos(th)
     if omega is None:
         de = jnp.clip(de, -delta_max, delta_max)
-        sb, cb = _side_slip(de, ratio)
+        sb, cb = side_slip(de, ratio)
 
         def body(_, carry):
             x, y, th, v, c0, s0 = carry
@@ -135,23 +141,18 @@ def roll_held_controls(state, accel, omega, n_steps, dt, lf, lr, a_max, w_max, d
     step_tan = fm.tan(w * dt)
     tan_max = fm.tan(jnp.asarray(delta_max, dtype=de.dtype))
 
-    def slip(t):
-        u = ratio * t
-        cb = 1.0 / jnp.sqrt(1.0 + u * u)
-        return u * cb, cb
-
     def body(_, carry):
         x, y, th, de, v, c0, s0, t0, sb0, cb0 = carry
         raw = de + w * dt
         de1 = jnp.clip(raw, -delta_max, delta_max)
         t1 = jnp.where(raw > delta_max, tan_max, jnp.where(raw < -delta_max, -tan_max, (t0 + step_tan) / (1.0 - t0 * step_tan)))
-        sb1, cb1 = slip(t1)
+        sb1, cb1 = side_slip_from_tan(t1, ratio)
         v1 = speed(v)
         x1, y1, th1, c1, s1 = _trapezoid_pose(x, y, th, v, v1, c0, s0, sb0, cb0, sb1, cb1, dt, lr)
         return x1, y1, th1, de1, v1, c1, s1, t1, sb1, cb1
 
     t = fm.tan(de)
-    x, y, th, de, v, *_ = jax.lax.fori_loop(0, n_steps, body, (x, y, th, de, v, c, s, t, *slip(t)))
+    x, y, th, de, v, *_ = jax.lax.fori_loop(0, n_steps, body, (x, y, th, de, v, c, s, t, *side_slip_from_tan(t, ratio)))
     return jnp.stack([x, y, th, de, v], axis=-1)
 
 
