@@ -60,6 +60,21 @@ def test_bicycle_algebraic_trig_equals_atan_formula(monkeypatch):
     np.testing.assert_allclose(fast, ref, rtol=1e-12, atol=1e-12)
 
 
+def test_candidate_bicycle_step_equals_broadcast_bicycle_step():
+    """The tournament's first step computes the start's trig once per particle."""
+    rng = np.random.default_rng(4)
+    p, k = 60, 32
+    state = jnp.asarray(np.stack([rng.normal(0, 50, p), rng.normal(0, 5, p), rng.uniform(-3.1, 3.1, p),
+                                  rng.uniform(-0.78, 0.78, p), rng.uniform(0, 30, p)], -1))
+    ctrl = jnp.asarray(np.stack([rng.normal(0, 6, (p, k)), rng.normal(0, 0.8, (p, k))], -1))  # some beyond the limits
+    vp = veh.VehicleParams()
+    args = (0.2, vp.lf, vp.lr, vp.a_max, vp.w_max, vp.delta_max, vp.v_max)
+    fast, a_fast = veh.bicycle_step_candidates(state, ctrl, *args)
+    slow, a_slow = veh.bicycle_step(jnp.broadcast_to(state[:, None, :], (p, k, 5)), ctrl, *args)
+    np.testing.assert_allclose(np.asarray(fast), np.asarray(slow), rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(np.asarray(a_fast), np.asarray(a_slow), rtol=1e-12, atol=1e-12)
+
+
 @pytest.mark.parametrize("hold_angle", [True, False])
 def test_held_control_roll_equals_repeated_bicycle_steps(hold_angle):
     rng = np.random.default_rng(2)
@@ -164,9 +179,10 @@ def test_lazy_gumbel_argmax_equals_argmax_with_levels_infinities_and_ties():
         lw = jnp.asarray(log_w)
         return jnp.take_along_axis(jnp.take(lw, rows, axis=0, mode="clip"), cands, axis=-1)
 
-    for first in (1, 2, 3):
-        got = np.asarray(pred_mod.lazy_gumbel_argmax(jnp.asarray(g), jnp.asarray(upper), exact, first=first, batch=8))
-        np.testing.assert_array_equal(got, np.argmax(g + log_w, axis=-1))
+    for first, second, second_batch in [(1, 0, 16), (2, 0, 16), (3, 0, 16), (1, 3, 16), (1, 3, 5), (2, 2, 7), (1, 31, 16), (1, 40, 3)]:
+        got = np.asarray(pred_mod.lazy_gumbel_argmax(jnp.asarray(g), jnp.asarray(upper), exact, first=first, batch=8,
+                                                     second=second, second_batch=second_batch))
+        np.testing.assert_array_equal(got, np.argmax(g + log_w, axis=-1), err_msg=f"{first=} {second=} {second_batch=}")
 
 
 @pytest.mark.parametrize("scenario", ["front-to-rear", "lateral-incursion", "intersection"])

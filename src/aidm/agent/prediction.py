@@ -27,17 +27,22 @@ import jax
 import jax.numpy as jnp
 
 from aidm.fastmath import REFERENCE_PATHS
-from aidm.world.vehicle import bicycle_step, roll_held_controls
+from aidm.world.vehicle import bicycle_step, bicycle_step_candidates, roll_held_controls
 
-#: Particles whose draw the first candidate does not decide are evaluated in full, this many
-#: at a time (a bounded gather keeps the shapes static). In the front-to-rear prediction a few
-#: of the 75 particles per step need it (docs/performance.md); where most candidates violate
-#: their norm (the oncoming lane with held steering rate) most particles do, and the cost
-#: approaches the full evaluation.
-LAZY_BATCH = 8
+#: Particles whose draw neither the first nor the next few candidates decide are evaluated in
+#: full, this many at a time (a bounded gather keeps the shapes static). In the front-to-rear
+#: prediction 0-5 of the 75 particles per step need it (measured 2026-12-15, after stage 2);
+#: where most candidates violate their norm (the oncoming lane with held steering rate) most
+#: particles do, and the cost approaches the full evaluation.
+LAZY_BATCH = 4
 #: Best-bound candidates projected for every particle before the full fallback (1 measured
 #: fastest in the front-to-rear and lateral-incursion predictions, 2026-12-15).
 LAZY_FIRST = 1
+#: Next best-bound candidates tried for an undecided particle before the full evaluation, and
+#: how many particles at a time. In the front-to-rear prediction 10-21 of 75 particles per step
+#: are undecided after the first candidate and 0-5 after these (measured 2026-12-15).
+LAZY_SECOND = 3
+LAZY_SECOND_BATCH = 16
 
 #: Upper bound of every normative probability (each norm level is <= 1: the marginal and
 #: violation levels are validated to be <= 1 and the speed factor is clipped to <= 1).
@@ -61,8 +66,17 @@ def _take(a, idx):
     return jnp.take_along_axis(a, idx.reshape(idx.shape + (1,) * extra), axis=idx.ndim - 1)
 
 
-def lazy_gumbel_argmax(gumbel, upper, exact_log_weight, first: int = LAZY_FIRST, batch: int = LAZY_BATCH):
+def lazy_gumbel_argmax(gumbel, upper, exact_log_weight, first: int = LAZY_FIRST, batch: int = LAZY_BATCH,
+                       second: int = LAZY_SECOND, second_batch: int = LAZY_SECOND_BATCH):
     """Index maximising ``gumbel + log w`` over the candidates without evaluating every ``w``.
+
+    Three stages, each only for the particles the previous one left undecided:
+    1. the ``first`` best-bound candidates of every particle;
+    2. the next ``second`` best-bound candidates, ``second_batch`` particles at a time;
+    3. all candidates, ``batch`` particles at a time.
+    A particle is decided when the best exact score found beats (strictly) every bound not yet
+    evaluated, so the remaining candidates cannot win; equal scores among evaluated candidates
+    go to the lowest index, as ``argmax``.
 
     Args:
       gumbel: (P, M) Gumbel noise per particle and candidate.
@@ -71,12 +85,12 @@ def lazy_gumbel_argmax(gumbel, upper, exact_log_weight, first: int = LAZY_FIRST,
         candidates ``cands`` of the particles ``rows`` (``rows`` may hold the out-of-range
         index P as padding; its values are ignored).
       first: best-bound candidates evaluated for every particle first.
-      batch: particles per full evaluation.
+      batch: particles per full evaluation (stage 3).
+      second: further best-bound candidates per undecided particle in stage 2 (0: no stage 2).
+      second_batch: particles per stage-2 evaluation.
 
     Returns:
-      (P,) int32: ``argmax(gumbel + log w, -1)``. The best of the ``first`` best-bound
-      candidates wins when its exact score beats every bound not evaluated (strictly, so equal scores go to the full evaluation and
-      keep ``argmax``'s first-index rule); every other particle is evaluated in full.
+      (P,) int32: ``argmax(gumbel + log w, -1)``.
     """
     p, m = upper.shape
     rows = jnp.arange(p)
@@ -91,7 +105,38 @@ def lazy_gumbel_argmax(gumbel, upper, exact_log_weight, first: int = LAZY_FIRST,
     score = jnp.take_along_axis(gumbel, order, -1) + exact_log_weight(rows, order)
     k = jnp.argmax(score, axis=-1)
     winner = jnp.take_along_axis(order, k[:, None], -1)[:, 0].astype(jnp.int32)
-    decided = jnp.take_along_axis(score, k[:, None], -1)[:, 0] > runner_up
+    best = jnp.take_along_axis(score, k[:, None], -1)[:, 0]
+    decided = best > runner_up
+
+    n_second = min(second, m - first)
+    if n_second > 0:
+        # Stage 2: the next best-bound candidates of the undecided particles. In the
+        # front-to-rear prediction ~10 % of the candidates leave the lane within H_n, so a
+        # best-bound candidate is sometimes worth 1e-3; the winner is then almost always among
+        # the next few, which costs far less than projecting all M_n candidates.
+        def second_batch_step(carry):
+            winner, best, decided, visited = carry
+            sel = jnp.nonzero(~decided & ~visited, size=second_batch, fill_value=p)[0]
+            # the next best bounds by repeated argmax (ties: lower index first, as argmax; a
+            # sort costs more on XLA-CPU), with the candidates already evaluated masked out
+            u = jnp.take(masked, sel, axis=0, mode="clip")  # (B, M)
+            picked = []
+            for _ in range(n_second):
+                j = jnp.argmax(u, axis=-1)
+                picked.append(j)
+                u = jnp.where(jnp.arange(m) == j[:, None], -jnp.inf, u)
+            cands = jnp.stack(picked, -1)
+            s = jnp.take_along_axis(jnp.take(gumbel, sel, axis=0, mode="clip"), cands, -1) + exact_log_weight(sel, cands)
+            all_s = jnp.concatenate([jnp.take(best, sel, mode="clip")[:, None], s], -1)
+            all_c = jnp.concatenate([jnp.take(winner, sel, mode="clip")[:, None], cands.astype(jnp.int32)], -1)
+            top = jnp.max(all_s, -1)
+            win = jnp.min(jnp.where(all_s == top[:, None], all_c, m), -1).astype(jnp.int32)
+            runner = jnp.max(u, axis=-1)  # the best bound not evaluated (-inf when none is left)
+            return (winner.at[sel].set(win, mode="drop"), best.at[sel].set(top, mode="drop"),
+                    decided.at[sel].set(top > runner, mode="drop"), visited.at[sel].set(True, mode="drop"))
+
+        winner, best, decided, _ = jax.lax.while_loop(lambda c: jnp.any(~c[2] & ~c[3]), second_batch_step,
+                                                      (winner, best, decided, decided))
     every = jnp.broadcast_to(jnp.arange(m), (batch, m))
 
     def full_batch(carry):
@@ -152,7 +197,11 @@ def make_transition(p_n, n_norm: int, norm_horizon: int, dt: float, projection: 
         ctrl = ov[..., None, 5:7] + eps
         ctrl = jnp.stack([jnp.clip(ctrl[..., 0], -vp.a_max, vp.a_max), jnp.clip(ctrl[..., 1], -vp.w_max, vp.w_max)], -1)
         state5 = jnp.broadcast_to(ov[..., None, :5], ctrl.shape[:-1] + (5,))
-        nxt5, a_eff = _advance(num, dt, state5, ctrl)
+        if REFERENCE_PATHS:
+            nxt5, a_eff = _advance(num, dt, state5, ctrl)
+        else:  # the same step, with the start's trigonometry once per particle
+            nxt5, a_eff = bicycle_step_candidates(ov[..., :5], ctrl, dt, vp.lf, vp.lr, vp.a_max, vp.w_max, vp.delta_max,
+                                                  vp.v_max)
         if n_norm == 1:
             return with_controls(state5, nxt5, a_eff)[..., 0, :]
 
