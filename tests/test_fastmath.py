@@ -69,16 +69,17 @@ def test_atan_matches_arctan_property(x):
 
 
 def _running_min_reference(x, start):
-    run = np.minimum(np.minimum.accumulate(x, axis=1), start[:, None, :])
-    return run.mean(-1).sum(-1), run[:, -1, :]
+    """x (T, M, N) step-major, start (M, N)."""
+    run = np.minimum(np.minimum.accumulate(x, axis=0), start[None])
+    return run.mean(-1).sum(0), run[-1]
 
 
-@pytest.mark.parametrize("shape", [(1, 1, 1), (3, 30, 75), (100, 1, 75), (7, 29, 5)])
+@pytest.mark.parametrize("shape", [(1, 1, 1), (30, 3, 75), (1, 100, 75), (29, 7, 5)])
 def test_running_min_mean_sum_equals_numpy(shape):
     rng = np.random.default_rng(sum(shape))
     x = rng.normal(size=shape) * 1e4
     x[rng.random(shape) < 0.2] = 0.0  # ties
-    start = np.minimum(rng.normal(size=(shape[0], shape[2])) * 1e4, 0.0)
+    start = np.minimum(rng.normal(size=(shape[1], shape[2])) * 1e4, 0.0)
     got_sum, got_last = jax.jit(running_min_mean_sum)(jnp.asarray(x), jnp.asarray(start))
     want_sum, want_last = _running_min_reference(x, start)
     np.testing.assert_allclose(np.asarray(got_sum), want_sum, rtol=1e-13, atol=1e-9)
@@ -88,8 +89,8 @@ def test_running_min_mean_sum_equals_numpy(shape):
 @settings(deadline=None, max_examples=100)
 @given(st.lists(st.floats(min_value=-1e6, max_value=1e6, allow_nan=False, allow_subnormal=False), min_size=24, max_size=24))
 def test_running_min_property(values):
-    # Fixed shape (2, 4, 3): one compilation (hypothesis varies values, not shapes).
-    x = np.asarray(values, dtype=np.float64).reshape(2, 4, 3)
+    # Fixed shape (T, M, N) = (4, 2, 3): one compilation (hypothesis varies values, not shapes).
+    x = np.asarray(values, dtype=np.float64).reshape(4, 2, 3)
     got_sum, got_last = _running0(jnp.asarray(x), jnp.zeros((2, 3)))
     want_sum, want_last = _running_min_reference(x, np.zeros((2, 3)))
     np.testing.assert_allclose(np.asarray(got_sum), want_sum, rtol=1e-12, atol=1e-9)

@@ -37,8 +37,8 @@ def test_atan_and_running_min_equal_the_library_versions(monkeypatch):
     x = jnp.asarray(np.random.default_rng(0).normal(0, 5, (40, 30)))
     fast, ref = _both(monkeypatch, fm, lambda: fm.atan(x))
     np.testing.assert_allclose(fast, ref, rtol=1e-15, atol=0)
-    start = jnp.minimum(x[:, 0] * 0.5, 0.0)
-    x3 = jnp.stack([x, x * 0.5, -x], axis=-1)  # (40, 30, 3)
+    start = jnp.minimum(x[0] * 0.5, 0.0)  # (M,) = (30,)
+    x3 = jnp.stack([x, x * 0.5, -x], axis=-1)  # (T, M, N) = (40, 30, 3)
     fast, ref = _both(monkeypatch, fm, lambda: jnp.concatenate(
         [fm.running_min_mean_sum(x3, jnp.stack([start] * 3, -1))[0], fm.running_min_mean_sum(x3, jnp.stack([start] * 3, -1))[1].ravel()]))
     np.testing.assert_allclose(fast, ref, rtol=1e-13, atol=1e-12)

@@ -120,20 +120,21 @@ def tan(x):
 def running_min_mean_sum(x, start):
     """Sum over steps of the particle mean of the running minimum, and the final minimum.
 
-    ``x`` (M, T, N) per (policy, step, particle) values, ``start`` (M, N) the running minimum
-    before step 0. Returns (sum_t mean_n min(start, x[:, :t+1]) (M,), running minimum after the
-    last step (M, N)). A scan over T with an (M, N) carry: cheaper than materialising the
-    (M, T, N) running minimum by an associative scan and reducing it afterwards.
+    ``x`` (T, M, N) per (step, policy, particle) values, step-major, ``start`` (M, N) the
+    running minimum before step 0. Returns (sum_t mean_n min(start, x[:t+1]) (M,), running
+    minimum after the last step (M, N)). A scan over T with an (M, N) carry: cheaper than
+    materialising the (T, M, N) running minimum by an associative scan and reducing it
+    afterwards.
     """
     import jax
 
     if REFERENCE_PATHS:
-        run = jnp.minimum(jax.lax.cummin(x, axis=1), start[:, None, :])
-        return run.mean(-1).sum(-1), run[:, -1, :]
+        run = jnp.minimum(jax.lax.cummin(x, axis=0), start[None])
+        return run.mean(-1).sum(0), run[-1]
 
     def body(carry, xt):
         carry = jnp.minimum(carry, xt)
         return carry, carry.mean(-1)
 
-    last, means = jax.lax.scan(body, start, jnp.swapaxes(x, 0, 1), unroll=5)
+    last, means = jax.lax.scan(body, start, x, unroll=5)
     return means.sum(0), last

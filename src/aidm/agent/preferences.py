@@ -31,8 +31,15 @@ from aidm.world.vehicle import bicycle_step, lateral_acceleration, side_slip
 COMPONENTS = ("speed", "effort", "steering", "lateral", "heading", "gaze", "collision_safety", "epistemic")
 
 
-def ego_rollout(num, dt, ego0, policies):
+def ego_rollout(num, dt, ego0, policies, with_heading_trig: bool = False):
     """(M, H, 5) ego states after each action of (M, H, 2) policies from ego0 (5,).
+
+    With ``with_heading_trig`` also returns a dict of step-major (H, M) arrays: ``sin``, ``cos``
+    of the headings and ``x``, ``y``, ``v`` (what the conflict terms need). The sin/cos are
+    computed inside the heading scan so that they come out as materialised arrays: left as
+    expressions, XLA-CPU fused the (polynomial) sin/cos into each (T, M, N) conflict-term kernel
+    and so evaluated it once per particle; and contiguous component arrays keep those kernels'
+    loads unstrided (measured 2026-12-15).
 
     The same numbers as H calls of ``bicycle_step`` (tested to 1e-12), arranged so that only
     cheap additions are sequential: the speed and steering-angle recursions (clipped) run in
@@ -49,6 +56,9 @@ def ego_rollout(num, dt, ego0, policies):
 
         start = jnp.broadcast_to(ego0, policies.shape[:1] + (5,))
         _, traj = jax.lax.scan(step, start, jnp.swapaxes(policies, 0, 1), unroll=5)
+        if with_heading_trig:
+            return jnp.swapaxes(traj, 0, 1), {"sin": jnp.sin(traj[..., 2]), "cos": jnp.cos(traj[..., 2]),
+                                              "x": traj[..., 0], "y": traj[..., 1], "v": traj[..., 4]}
         return jnp.swapaxes(traj, 0, 1)
     m = policies.shape[0]
     lr, ratio = vp.lr, vp.lr / (vp.lf + vp.lr)
@@ -72,13 +82,23 @@ def ego_rollout(num, dt, ego0, policies):
         total = total + step
         return total, total
 
-    _, th = jax.lax.scan(accumulate, jnp.broadcast_to(ego0[2], (m,)), d_th)
-    th_all = jnp.concatenate([jnp.broadcast_to(ego0[2], (m,))[None], th])
-    s, c = sincos(th_all)
+    def heading(total, step):
+        total = total + step
+        return total, (total, *sincos(total))
+
+    th0 = jnp.broadcast_to(ego0[2], (m,))
+    _, (th, s_h, c_h) = jax.lax.scan(heading, th0, d_th)  # (H, M) each
+    s0, c0 = sincos(th0)
+    s, c = jnp.concatenate([s0[None], s_h]), jnp.concatenate([c0[None], c_h])
     d_x = 0.5 * dt * (v_all[:-1] * (c[:-1] * cb[:-1] - s[:-1] * sb[:-1]) + v_all[1:] * (c[1:] * cb[1:] - s[1:] * sb[1:]))
     d_y = 0.5 * dt * (v_all[:-1] * (s[:-1] * cb[:-1] + c[:-1] * sb[:-1]) + v_all[1:] * (s[1:] * cb[1:] + c[1:] * sb[1:]))
-    _, xy = jax.lax.scan(accumulate, jnp.broadcast_to(ego0[:2], (m, 2)), jnp.stack([d_x, d_y], -1))
-    return jnp.stack([xy[..., 0], xy[..., 1], th, de, v], axis=-1).swapaxes(0, 1)
+    def position(total, step):
+        total = (total[0] + step[0], total[1] + step[1])
+        return total, total
+
+    _, (x, y) = jax.lax.scan(position, (jnp.broadcast_to(ego0[0], (m,)), jnp.broadcast_to(ego0[1], (m,))), (d_x, d_y))
+    states = jnp.stack([x, y, th, de, v], axis=-1).swapaxes(0, 1)
+    return (states, {"sin": s_h, "cos": c_h, "x": x, "y": y, "v": v}) if with_heading_trig else states
 
 
 def lane_cost(num, road, y):
@@ -103,12 +123,17 @@ def shared_terms(ov_obs, ego_noise):
 
     ov_obs (T, N, 7) and ego_noise (T, N, 5) are the step's shared observation draws. Returns a
     dict of cos/sin of the OV's observed heading and of the ego heading noise (T, N), and the
-    mean and mean square of the ego speed noise over the particles (T,).
+    mean and mean square of the ego speed noise over the particles (T,), and the OV position,
+    speed and acceleration and the ego position and speed noise as separate (T, N) arrays.
     """
     v_noise = ego_noise[..., 4]
     sin_ov, cos_ov = sincos(ov_obs[..., 2])
     sin_noise, cos_noise = sincos(ego_noise[..., 2])
+    # the components the conflict terms read, as contiguous (T, N) arrays (strided reads of
+    # the (..., 7) layout inside the (T, M, N) kernels cost more than these copies)
     return {"cos_ov": cos_ov, "sin_ov": sin_ov, "cos_noise": cos_noise, "sin_noise": sin_noise,
+            "ov_x": ov_obs[..., 0], "ov_y": ov_obs[..., 1], "ov_v": ov_obs[..., 4], "ov_a": ov_obs[..., 5],
+            "noise_x": ego_noise[..., 0], "noise_y": ego_noise[..., 1], "noise_v": v_noise,
             "v_noise_mean": v_noise.mean(-1), "v_noise_sq_mean": (v_noise * v_noise).mean(-1)}
 
 
@@ -145,10 +170,11 @@ def make_pragmatic(dt: float, road, one_sided: bool,
         (count, lane_before), cost = jax.lax.scan(body, (count, lane_before), (straddle.T, lane.T), unroll=5)
         return cost.T, count, lane_before
 
-    def segment(num, desired_speed, noise, o, shared, ego, actions, carry):
+    def segment(num, desired_speed, noise, o, shared, ego, actions, carry, ego_trig):
         """Component sums over a segment of T consecutive steps.
 
-        ego (M, T, 5) states after each action, actions (M, T, 2), noise (T, N, 5) and o
+        ego (M, T, 5) states after each action and ego_trig their step-major components
+        each (T, M) (``ego_rollout(..., with_heading_trig=True)``), actions (M, T, 2), noise (T, N, 5) and o
         (T, N, 7) the shared observation draws of those steps, ``shared`` their
         policy-independent terms (``shared_terms``), carry from ``initial_carry`` or a previous
         segment. Returns ((M, 7) sums, carry).
@@ -192,26 +218,31 @@ def make_pragmatic(dt: float, road, one_sided: bool,
         else:
             heading = jnp.zeros(actions.shape[0])
 
-        # Conflict terms per (policy, step, particle) on sampled observations. Trigonometry is
-        # taken per (policy, step) and per (step, particle) and combined by the angle-sum
-        # identities (exact), so the (M, T, N) work is arithmetic plus one arctan.
+        # Conflict terms per (step, policy, particle) on sampled observations, laid out step-major
+        # (T, M, N): the running minimum scans the step axis, and computing the terms in the
+        # (M, T, N) layout made XLA-CPU emit them in one transposing, unvectorised kernel
+        # (measured 2026-12-15: ~40 % of a re-plan). Trigonometry is taken per (step, policy)
+        # and per (step, particle) and combined by the angle-sum identities (exact), so the
+        # (T, M, N) work is arithmetic plus one arctan.
+        col = lambda name: ego_trig[name][..., None]  # noqa: E731  (T, M, 1)
+        row = lambda name: shared[name][:, None]  # noqa: E731  (T, 1, N)
         if REFERENCE_PATHS:
-            th_e = ego[..., 2, None] + noise[..., 2]
+            th_e = jnp.swapaxes(ego, 0, 1)[..., 2, None] + noise[:, None, :, 2]
             cos_e, sin_e = jnp.cos(th_e), jnp.sin(th_e)
         else:
-            s_p, c_p = (t[..., None] for t in sincos(ego[..., 2]))  # (M, T, 1)
-            c_n, s_n = shared["cos_noise"], shared["sin_noise"]  # (T, N)
+            s_p, c_p = col("sin"), col("cos")
+            c_n, s_n = row("cos_noise"), row("sin_noise")
             cos_e = c_p * c_n - s_p * s_n
             sin_e = s_p * c_n + c_p * s_n
-        ex = ego[..., 0, None] + noise[..., 0]
-        ey = ego[..., 1, None] + noise[..., 1]
-        ev = ego[..., 4, None] + noise[..., 4]
-        cos_o, sin_o = shared["cos_ov"], shared["sin_ov"]
-        dx, dy = o[..., 0] - ex, o[..., 1] - ey
+        ex = col("x") + row("noise_x")
+        ey = col("y") + row("noise_y")
+        ev = col("v") + row("noise_v")
+        cos_o, sin_o = row("cos_ov"), row("sin_ov")
+        dx, dy = row("ov_x") - ex, row("ov_y") - ey
         lon = dx * cos_e + dy * sin_e
         lat = dy * cos_e - dx * sin_e
         rel = cos_o * cos_e + sin_o * sin_e  # cos(theta_o - theta_e)
-        v_o = o[..., 4]
+        v_o = row("ov_v")
         v_c = ev - v_o * rel
         length = vp.lf + vp.lr
         d = vp.width
@@ -238,23 +269,23 @@ def make_pragmatic(dt: float, road, one_sided: bool,
         if one_sided:
             inv_tau = jnp.maximum(inv_tau, pr.inverse_tau_mean)
         tau_term = -0.5 * ((inv_tau - pr.inverse_tau_mean) / pr.inverse_tau_sd) ** 2
-        f_coll = jnp.where(collide, pr.g_collision * sev, jnp.where(in_path, tau_term, 0.0))
+        f_coll = jnp.where(collide, pr.g_collision * sev, jnp.where(in_path, tau_term, 0.0))  # (T, M, N)
         cm_out = cm_in
         if running_min:
             coll_sum, cm_out = running_min_mean_sum(f_coll, cm_in)
         else:
-            coll_sum = f_coll.mean(-1).sum(-1)
+            coll_sum = f_coll.mean(-1).sum(0)
 
         brake_ok = (lon >= length) & (jnp.abs(lat) <= box * d) & (rel > 0)
-        a_test = jnp.minimum(o[..., 5], pr.a_ov_min)
-        a_e = jnp.minimum(a, 0.0)[..., None]
+        a_test = jnp.minimum(row("ov_a"), pr.a_ov_min)
+        a_e = jnp.minimum(a, 0.0).T[..., None]  # (T, M, 1)
         v_ov_lon = v_o * rel
         v_react = ev + a_e * pr.t_react
         d_react = lon - v_ov_lon**2 / (2 * a_test) - ev * pr.t_react - 0.5 * a_e * pr.t_react**2
         room = jnp.maximum(d_react - box * length, 0.0)
         unsafe = jnp.maximum(v_react, 0.0) ** 2 > 2 * pr.ego_max_brake * room
         safety = jnp.where(brake_ok & unsafe, pr.safety_factor * pr.g_collision * sev, 0.0)
-        coll_safety = coll_sum + safety.mean(-1).sum(-1)
+        coll_safety = coll_sum + safety.mean(-1).sum(0)
 
         gaze = jnp.zeros_like(speed)
         sums = jnp.stack([speed, effort, steering, lateral, heading, gaze, coll_safety], axis=-1)
@@ -267,18 +298,18 @@ def make_pragmatic(dt: float, road, one_sided: bool,
 
     def pragmatic(num, ctx, policies):
         """(M, 7) components of full (M, H, 2) policies."""
-        ego = ego_rollout(num, dt, ctx["ego0"], policies)
+        ego, trig = ego_rollout(num, dt, ctx["ego0"], policies, with_heading_trig=True)
         carry = initial_carry(num, ctx["ego0"][1], policies.shape[0], ctx["ov_obs"].shape[1])
-        sums, _ = segment(num, ctx["desired_speed"], ctx["ego_noise"], ctx["ov_obs"], shared_of(ctx), ego, policies, carry)
+        sums, _ = segment(num, ctx["desired_speed"], ctx["ego_noise"], ctx["ov_obs"], shared_of(ctx), ego, policies, carry, trig)
         return sums
 
     def prefix(num, ctx, actions):
         """Score the shared first H-1 actions (H-1, 2) once: (sums (7,), carry, last ego state)."""
         pols = actions[None]
-        ego = ego_rollout(num, dt, ctx["ego0"], pols)
+        ego, trig = ego_rollout(num, dt, ctx["ego0"], pols, with_heading_trig=True)
         carry = initial_carry(num, ctx["ego0"][1], 1, ctx["ov_obs"].shape[1])
         sh = jax.tree_util.tree_map(lambda x: x[:-1], shared_of(ctx))
-        sums, carry = segment(num, ctx["desired_speed"], ctx["ego_noise"][:-1], ctx["ov_obs"][:-1], sh, ego, pols, carry)
+        sums, carry = segment(num, ctx["desired_speed"], ctx["ego_noise"][:-1], ctx["ov_obs"][:-1], sh, ego, pols, carry, trig)
         return sums[0], carry, ego[0, -1]
 
     def last_step(num, ctx, prefix_out, last):
@@ -286,10 +317,10 @@ def make_pragmatic(dt: float, road, one_sided: bool,
         sums0, (cm, count, lane_before), ego_end = prefix_out
         m = last.shape[0]
         pols = last[:, None, :]
-        ego = ego_rollout(num, dt, ego_end, pols)
+        ego, trig = ego_rollout(num, dt, ego_end, pols, with_heading_trig=True)
         carry = (jnp.broadcast_to(cm, (m,) + cm.shape[1:]), jnp.broadcast_to(count, (m,)), jnp.broadcast_to(lane_before, (m,)))
         sh = jax.tree_util.tree_map(lambda x: x[-1:], shared_of(ctx))
-        sums, _ = segment(num, ctx["desired_speed"], ctx["ego_noise"][-1:], ctx["ov_obs"][-1:], sh, ego, pols, carry)
+        sums, _ = segment(num, ctx["desired_speed"], ctx["ego_noise"][-1:], ctx["ov_obs"][-1:], sh, ego, pols, carry, trig)
         return sums + sums0[None, :]
 
     pragmatic.prefix = prefix
