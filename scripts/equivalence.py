@@ -7,6 +7,10 @@ states of both vehicles, whether the re-plan steps are identical, and whether th
 (collision, road departure) is identical.
 
     python scripts/equivalence.py --workers 2 --out results/equivalence [--seed 0]
+    python scripts/equivalence.py --baseline-tree /tmp/old --out results/equivalence_vs_old
+
+With ``--baseline-tree PATH`` the baseline ("reference" below) is the code of another source
+tree (e.g. a git worktree of the commit before an optimisation) instead of the plain formulas.
 
 Writes <out>/{optimised,reference}/<case>.npz, <out>/equivalence.csv; exits 1 when any case
 differs by more than --rtol (1e-9) or in re-plan steps or outcome.
@@ -100,6 +104,8 @@ def main():
     ap.add_argument("--rtol", type=float, default=1e-9)
     ap.add_argument("--only", choices=["optimised", "reference"], help=argparse.SUPPRESS)
     ap.add_argument("--compare-only", action="store_true")
+    ap.add_argument("--baseline-tree", type=Path, default=None,
+                    help="source tree whose code is the baseline, instead of AIDM_REFERENCE_PATHS=1")
     args = ap.parse_args()
     out = Path(args.out)
     if args.only:  # child: the switch is read at import, so each path runs in its own process tree
@@ -111,7 +117,10 @@ def main():
         return 0
     if not args.compare_only:
         for which in ("optimised", "reference"):
-            env = {**os.environ, "AIDM_REFERENCE_PATHS": "1" if which == "reference" else ""}
+            env = {**os.environ, "AIDM_REFERENCE_PATHS": "1" if which == "reference" and args.baseline_tree is None else ""}
+            if which == "reference" and args.baseline_tree is not None:
+                tree = args.baseline_tree.resolve()
+                env["PYTHONPATH"] = os.pathsep.join([str(tree / "src")] + [x for x in [env.get("PYTHONPATH")] if x])
             cmd = [sys.executable, __file__, "--only", which, "--workers", str(args.workers), "--seed", str(args.seed),
                    "--out", str(out)]
             subprocess.run(cmd, env=env, check=True)
