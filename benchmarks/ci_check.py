@@ -1,7 +1,9 @@
 """CI guard: fail if the driver's step got more than 2x slower than the recorded figure.
 
 Runs the full published model on front-to-rear 15 m/s / 1.5 s for ``--steps`` steps after a
-warm-up (compile) run, takes the median wall time of extension steps and of re-plan steps,
+warm-up (compile) run and takes the median wall time of its extension steps; the re-plan
+median comes from the same run with the ``no-evidence-accumulation`` variant (a re-plan at
+every step, so ``--steps`` samples instead of one or two);
 and compares them with ``benchmarks/reference.json`` (recorded on the CI machine class:
 2 cores). Exit 1 when either median exceeds ``factor`` x the reference.
 
@@ -76,11 +78,17 @@ def measure(steps: int) -> dict:
     run(sc, params, seed=0)  # compiles
     compile_s = time.perf_counter() - t0
     tr = run(sc, params, seed=1)
+    # Re-plan steps from the variant that re-plans at every step: the full model re-plans once
+    # or twice in a short run, and one sample on a noisy machine is no median. The re-plan
+    # computation is the same (only the trigger differs).
+    replan_params = resolve(variant="no-evidence-accumulation", scenario_overrides=sc.driver_overrides)
+    run(sc, replan_params, seed=0)  # compiles
+    tr_replan = run(sc, replan_params, seed=1)
     return {
         "extend_median_s": float(np.median(tr.timing["extend"])),
-        "replan_median_s": float(np.median(tr.timing["replan"])) if tr.timing["replan"] else None,
+        "replan_median_s": float(np.median(tr_replan.timing["replan"])),
         "n_extend": len(tr.timing["extend"]),
-        "n_replan": len(tr.timing["replan"]),
+        "n_replan": len(tr_replan.timing["replan"]),
         "first_run_s": compile_s,
         "steps": steps,
         "calibration_s": calibration_s(),
@@ -91,8 +99,9 @@ def measure(steps: int) -> dict:
 def compare(m: dict, ref: dict, factor: float) -> list[str]:
     """Failure messages (empty: pass) for measurement ``m`` against reference ``ref``.
 
-    Step medians are divided by the machine factor (calibration now / calibration recorded;
-    1 when either lacks a calibration) before the comparison with ``factor``.
+    A step fails when both its raw ratio to the reference and its ratio divided by the machine
+    factor (calibration now / calibration recorded; 1 when either lacks a calibration) exceed
+    ``factor``.
     """
     failures = []
     # Machine speed today relative to the day the reference was recorded (1 without a record).
@@ -105,7 +114,11 @@ def compare(m: dict, ref: dict, factor: float) -> list[str]:
         raw = m[key] / ref[key]
         calibrated = raw / speed
         print(f"{key}: {m[key]:.3f} s, {raw:.2f} x recorded raw, {calibrated:.2f} x calibrated")
-        if calibrated > factor:
+        # Fail only when the step is over the limit both ways: the calibration workload itself
+        # varies (38.8 and 53.7 ms in two consecutive runs on 2026-12-15 while the step times
+        # stayed within 15 %), so a fast calibration alone must not fail unchanged code, and a
+        # slow day alone must not either.
+        if min(raw, calibrated) > factor:
             failures.append(f"{key}: {m[key]:.3f} s is {calibrated:.2f} x the recorded "
                             f"{ref[key]:.3f} s after calibration (limit {factor})")
     return failures

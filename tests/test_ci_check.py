@@ -28,3 +28,14 @@ def test_without_a_recorded_calibration_the_raw_ratio_is_used():
     m = {"extend_median_s": 0.17, "replan_median_s": 0.5, "calibration_s": 0.068}
     assert len(ci_check.compare(m, ref, 2.0)) == 1
     assert ci_check.compare({"extend_median_s": 0.15, "replan_median_s": None, "calibration_s": 0.03}, ref, 2.0) == []
+
+
+def test_a_fast_calibration_alone_does_not_fail_unchanged_code():
+    m = {"extend_median_s": 0.09, "replan_median_s": 0.30, "calibration_s": 0.015}  # calibration 2.3x faster
+    assert ci_check.compare(m, REF, 2.0) == []
+
+
+def test_slower_code_on_a_slower_day_fails():
+    m = {"extend_median_s": 0.40, "replan_median_s": 0.27, "calibration_s": 0.045}  # 5x raw, 3.8x calibrated
+    failures = ci_check.compare(m, REF, 2.0)
+    assert len(failures) == 1 and failures[0].startswith("extend_median_s")
