@@ -31,10 +31,10 @@ from aidm.world.vehicle import bicycle_step, lateral_acceleration, side_slip
 COMPONENTS = ("speed", "effort", "steering", "lateral", "heading", "gaze", "collision_safety", "epistemic")
 
 
-def ego_rollout(num, dt, ego0, policies, with_heading_trig: bool = False):
+def ego_rollout(num, dt, ego0, policies, step_major: bool = False):
     """(M, H, 5) ego states after each action of (M, H, 2) policies from ego0 (5,).
 
-    With ``with_heading_trig`` also returns a dict of step-major (H, M) arrays: ``sin``, ``cos``
+    With ``step_major`` also returns a dict of step-major (H, M) arrays: ``sin``, ``cos``
     of the headings and ``x``, ``y``, ``v`` (what the conflict terms need). The sin/cos are
     computed inside the heading scan so that they come out as materialised arrays: left as
     expressions, XLA-CPU fused the (polynomial) sin/cos into each (T, M, N) conflict-term kernel
@@ -56,7 +56,7 @@ def ego_rollout(num, dt, ego0, policies, with_heading_trig: bool = False):
 
         start = jnp.broadcast_to(ego0, policies.shape[:1] + (5,))
         _, traj = jax.lax.scan(step, start, jnp.swapaxes(policies, 0, 1), unroll=5)
-        if with_heading_trig:
+        if step_major:
             return jnp.swapaxes(traj, 0, 1), {"sin": jnp.sin(traj[..., 2]), "cos": jnp.cos(traj[..., 2]),
                                               "x": traj[..., 0], "y": traj[..., 1], "v": traj[..., 4]}
         return jnp.swapaxes(traj, 0, 1)
@@ -98,7 +98,7 @@ def ego_rollout(num, dt, ego0, policies, with_heading_trig: bool = False):
 
     _, (x, y) = jax.lax.scan(position, (jnp.broadcast_to(ego0[0], (m,)), jnp.broadcast_to(ego0[1], (m,))), (d_x, d_y))
     states = jnp.stack([x, y, th, de, v], axis=-1).swapaxes(0, 1)
-    return (states, {"sin": s_h, "cos": c_h, "x": x, "y": y, "v": v}) if with_heading_trig else states
+    return (states, {"sin": s_h, "cos": c_h, "x": x, "y": y, "v": v}) if step_major else states
 
 
 def lane_cost(num, road, y):
@@ -170,11 +170,11 @@ def make_pragmatic(dt: float, road, one_sided: bool,
         (count, lane_before), cost = jax.lax.scan(body, (count, lane_before), (straddle.T, lane.T), unroll=5)
         return cost.T, count, lane_before
 
-    def segment(num, desired_speed, noise, o, shared, ego, actions, carry, ego_trig):
+    def segment(num, desired_speed, noise, o, shared, ego, actions, carry, ego_tm):
         """Component sums over a segment of T consecutive steps.
 
-        ego (M, T, 5) states after each action and ego_trig their step-major components
-        each (T, M) (``ego_rollout(..., with_heading_trig=True)``), actions (M, T, 2), noise (T, N, 5) and o
+        ego (M, T, 5) states after each action and ego_tm their step-major components
+        each (T, M) (``ego_rollout(..., step_major=True)``), actions (M, T, 2), noise (T, N, 5) and o
         (T, N, 7) the shared observation draws of those steps, ``shared`` their
         policy-independent terms (``shared_terms``), carry from ``initial_carry`` or a previous
         segment. Returns ((M, 7) sums, carry).
@@ -224,7 +224,7 @@ def make_pragmatic(dt: float, road, one_sided: bool,
         # (measured 2026-12-15: ~40 % of a re-plan). Trigonometry is taken per (step, policy)
         # and per (step, particle) and combined by the angle-sum identities (exact), so the
         # (T, M, N) work is arithmetic plus one arctan.
-        col = lambda name: ego_trig[name][..., None]  # noqa: E731  (T, M, 1)
+        col = lambda name: ego_tm[name][..., None]  # noqa: E731  (T, M, 1)
         row = lambda name: shared[name][:, None]  # noqa: E731  (T, 1, N)
         if REFERENCE_PATHS:
             th_e = jnp.swapaxes(ego, 0, 1)[..., 2, None] + noise[:, None, :, 2]
@@ -298,18 +298,18 @@ def make_pragmatic(dt: float, road, one_sided: bool,
 
     def pragmatic(num, ctx, policies):
         """(M, 7) components of full (M, H, 2) policies."""
-        ego, trig = ego_rollout(num, dt, ctx["ego0"], policies, with_heading_trig=True)
+        ego, ego_tm = ego_rollout(num, dt, ctx["ego0"], policies, step_major=True)
         carry = initial_carry(num, ctx["ego0"][1], policies.shape[0], ctx["ov_obs"].shape[1])
-        sums, _ = segment(num, ctx["desired_speed"], ctx["ego_noise"], ctx["ov_obs"], shared_of(ctx), ego, policies, carry, trig)
+        sums, _ = segment(num, ctx["desired_speed"], ctx["ego_noise"], ctx["ov_obs"], shared_of(ctx), ego, policies, carry, ego_tm)
         return sums
 
     def prefix(num, ctx, actions):
         """Score the shared first H-1 actions (H-1, 2) once: (sums (7,), carry, last ego state)."""
         pols = actions[None]
-        ego, trig = ego_rollout(num, dt, ctx["ego0"], pols, with_heading_trig=True)
+        ego, ego_tm = ego_rollout(num, dt, ctx["ego0"], pols, step_major=True)
         carry = initial_carry(num, ctx["ego0"][1], 1, ctx["ov_obs"].shape[1])
         sh = jax.tree_util.tree_map(lambda x: x[:-1], shared_of(ctx))
-        sums, carry = segment(num, ctx["desired_speed"], ctx["ego_noise"][:-1], ctx["ov_obs"][:-1], sh, ego, pols, carry, trig)
+        sums, carry = segment(num, ctx["desired_speed"], ctx["ego_noise"][:-1], ctx["ov_obs"][:-1], sh, ego, pols, carry, ego_tm)
         return sums[0], carry, ego[0, -1]
 
     def last_step(num, ctx, prefix_out, last):
@@ -317,10 +317,10 @@ def make_pragmatic(dt: float, road, one_sided: bool,
         sums0, (cm, count, lane_before), ego_end = prefix_out
         m = last.shape[0]
         pols = last[:, None, :]
-        ego, trig = ego_rollout(num, dt, ego_end, pols, with_heading_trig=True)
+        ego, ego_tm = ego_rollout(num, dt, ego_end, pols, step_major=True)
         carry = (jnp.broadcast_to(cm, (m,) + cm.shape[1:]), jnp.broadcast_to(count, (m,)), jnp.broadcast_to(lane_before, (m,)))
         sh = jax.tree_util.tree_map(lambda x: x[-1:], shared_of(ctx))
-        sums, _ = segment(num, ctx["desired_speed"], ctx["ego_noise"][-1:], ctx["ov_obs"][-1:], sh, ego, pols, carry, trig)
+        sums, _ = segment(num, ctx["desired_speed"], ctx["ego_noise"][-1:], ctx["ov_obs"][-1:], sh, ego, pols, carry, ego_tm)
         return sums + sums0[None, :]
 
     pragmatic.prefix = prefix

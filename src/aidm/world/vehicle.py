@@ -62,6 +62,18 @@ def _trapezoid_pose(x, y, th, v, v1, c0, s0, sb0, cb0, sb1, cb1, dt, lr):
     return x1, y1, th1, c1, s1
 
 
+def _speed_and_angle(v, de, control, dt, a_max, w_max, delta_max, v_max):
+    """Speed, applied acceleration and steering angle after one step of ``control`` (..., 2)
+    (clipped to the limits, no reversing) from speeds ``v`` and angles ``de`` (broadcastable)."""
+    a = jnp.clip(control[..., 0], -a_max, a_max)
+    w = jnp.clip(control[..., 1], -w_max, w_max)
+    a_eff = jnp.maximum(a, -v / dt)  # never reverse
+    v1 = jnp.clip(v + a_eff * dt, 0.0, v_max)
+    a_eff = (v1 - v) / dt
+    de1 = jnp.clip(de + w * dt, -delta_max, delta_max)
+    return v1, a_eff, de1
+
+
 def bicycle_step(state, control, dt, lf, lr, a_max, w_max, delta_max, v_max):
     """Advance the bicycle one step.
 
@@ -75,12 +87,7 @@ def bicycle_step(state, control, dt, lf, lr, a_max, w_max, delta_max, v_max):
       after the no-reversing guard (what the world records as the vehicle's acceleration).
     """
     x, y, th, de, v = (state[..., i] for i in range(5))
-    a = jnp.clip(control[..., 0], -a_max, a_max)
-    w = jnp.clip(control[..., 1], -w_max, w_max)
-    a_eff = jnp.maximum(a, -v / dt)  # never reverse
-    v1 = jnp.clip(v + a_eff * dt, 0.0, v_max)
-    a_eff = (v1 - v) / dt
-    de1 = jnp.clip(de + w * dt, -delta_max, delta_max)
+    v1, a_eff, de1 = _speed_and_angle(v, de, control, dt, a_max, w_max, delta_max, v_max)
     ratio = lr / (lf + lr)
     if REFERENCE_PATHS:  # the plain formulas the algebraic form below replaces (equal to rounding)
         b0, b1 = jnp.arctan(ratio * jnp.tan(de)), jnp.arctan(ratio * jnp.tan(de1))
@@ -109,12 +116,7 @@ def bicycle_step_candidates(state, control, dt, lf, lr, a_max, w_max, delta_max,
       measured 2026-12-15, the tournament's 30-step prediction ~8 % faster).
     """
     x, y, th, de, v = (state[..., i, None] for i in range(5))
-    a = jnp.clip(control[..., 0], -a_max, a_max)
-    w = jnp.clip(control[..., 1], -w_max, w_max)
-    a_eff = jnp.maximum(a, -v / dt)  # never reverse
-    v1 = jnp.clip(v + a_eff * dt, 0.0, v_max)
-    a_eff = (v1 - v) / dt
-    de1 = jnp.clip(de + w * dt, -delta_max, delta_max)
+    v1, a_eff, de1 = _speed_and_angle(v, de, control, dt, a_max, w_max, delta_max, v_max)
     ratio = lr / (lf + lr)
     sb0, cb0 = side_slip(de, ratio)
     sb1, cb1 = side_slip(de1, ratio)
