@@ -27,6 +27,7 @@ from aidm.agent import accumulator
 from aidm.agent import layout as L
 from aidm.agent.belief import initial_particles, make_update
 from aidm.agent.bundle import numeric
+from aidm.agent.params import DriverParams
 from aidm.agent.epistemic import epistemic_per_step as _epistemic_per_step
 from aidm.agent.epistemic import estimator_full as _estimator_full
 from aidm.agent.norms import make_normative_probability
@@ -75,6 +76,12 @@ def floats(lo, hi):
         ({"accumulator": {"log10_rate": 99.0}}, "accumulator.log10_rate"),
         ({"planner": {"elite_fraction": 1.5}}, "planner.elite_fraction"),
         ({"belief": {"bandwidth_rule": "magic"}}, "belief.bandwidth_rule"),
+        # wrong types are refused, not coerced (lax mode made `true` one particle)
+        ({"belief": {"n_particles": True}}, "belief.n_particles"),
+        ({"belief": {"n_particles": "75"}}, "belief.n_particles"),
+        ({"perception": {"looming_threshold": "0.002"}}, "perception.looming_threshold"),
+        ({"planner": {"pedals": {"enabled": "no"}}}, "planner.pedals.enabled"),
+        ({"planner": {"pedals": {"enabled": 1}}}, "planner.pedals.enabled"),
     ],
 )
 def test_resolve_rejects_bad_fields_naming_them(overrides, field):
@@ -83,6 +90,26 @@ def test_resolve_rejects_bad_fields_naming_them(overrides, field):
     msg = str(err.value)
     assert field in msg
     assert "\n" not in msg
+
+
+def test_a_json_record_of_the_parameters_reads_back_identical():
+    """JSON has no infinity: json_safe writes "inf", the strict models read exactly that back."""
+    import json
+
+    from aidm._model import json_safe
+
+    params = resolve("published")
+    assert math.isinf(params.planner.pedals.brake_apply_step)
+    record = json.loads(json.dumps(json_safe(params.model_dump())))
+    assert record["planner"]["pedals"]["brake_apply_step"] == "inf"
+    assert DriverParams.model_validate(record) == params
+    with pytest.raises(Exception, match="brake_apply_step"):
+        DriverParams.model_validate({"planner": {"pedals": {"brake_apply_step": "infinite"}}})
+
+
+def test_resolve_accepts_an_int_where_a_float_is_expected():
+    params = resolve("published", overrides={"perception": {"looming_threshold": 1}})
+    assert params.perception.looming_threshold == 1.0
 
 
 def test_resolve_rejects_unknown_variant_and_preset():

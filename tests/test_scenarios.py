@@ -429,6 +429,8 @@ def test_good_base_file_loads(tmp_path):
         ('kind = "constant"', 'kind = "constant"\n[[other_norms]]\nkind = "stop_line"\nline = "nowhere"', r"other_norms\[0\].line: no stop line named 'nowhere'"),
         ('kind = "constant"', 'kind = "constant"\n[[other_norms]]\nkind = "regions"\nnormal = ["turn"]', r"other_norms\[0\].normal\[0\]: no region named 'turn'"),
         ("v = 10.0\n[other]", "v = 10.0\nwheels = 4\n[other]", r"ego.wheels: Extra inputs are not permitted"),
+        ("v = 10.0\n[other]", 'v = "10"\n[other]', r"ego.v: Input should be a valid number"),
+        ('kind = "constant"', 'kind = "steering_profile"\nt = [0.0, "1.0"]\nomega = [0.1, 0.0]', r"other_script.t\[1\]: Input should be a valid number"),
     ],
 )
 def test_bad_files_are_rejected_naming_the_problem(tmp_path, old, new, expect):

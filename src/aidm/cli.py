@@ -54,6 +54,7 @@ from typer.exceptions import TyperException
 
 import aidm
 from aidm import cli_scenarios
+from aidm._model import json_safe
 from aidm.agent.params import DriverParams
 from aidm.agent.presets import VARIANTS, ConfigError, resolve
 from aidm.seeding import run_seed
@@ -224,20 +225,6 @@ def setup_front_to_rear(
     if speed > params.vehicle.v_max:
         raise InputError("speed", f"must be <= vehicle.v_max = {params.vehicle.v_max:g} m/s, got {speed}")
     return scenario, preset, variant, params, cfg
-
-
-def json_safe(value: Any) -> Any:
-    """JSON-ready copy: non-finite floats as the strings "inf", "-inf", "nan" (which the
-    parameter models read back), NumPy scalars as Python numbers, tuples as lists."""
-    if isinstance(value, Mapping):
-        return {str(k): json_safe(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [json_safe(v) for v in value]
-    if isinstance(value, np.generic):
-        value = value.item()
-    if isinstance(value, float) and not math.isfinite(value):
-        return "nan" if math.isnan(value) else ("inf" if value > 0 else "-inf")
-    return value
 
 
 def config_record(preset: str, variant: str, params: DriverParams, custom_variants: Mapping[str, Any]) -> dict[str, Any]:

@@ -26,7 +26,6 @@ import copy
 import hashlib
 import itertools
 import json
-import math
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Mapping
@@ -34,6 +33,7 @@ from typing import Any, Mapping
 import numpy as np
 
 import aidm
+from aidm._model import json_safe
 from aidm.agent.bundle import static_key
 from aidm.agent.params import DriverParams
 from aidm.agent.presets import ConfigError, resolve
@@ -41,24 +41,6 @@ from aidm.analysis.summaries import describe_scenario
 from aidm.experiments.spec import Block, LoadedSpec, SpecError, builder_parameters, nest
 from aidm.seeding import run_identity, run_seed
 from aidm.world.scenario import Scenario
-
-
-def json_safe(value: Any) -> Any:
-    """JSON-ready copy: non-finite floats as "inf"/"-inf"/"nan" (which the parameter models
-    read back), NumPy values as Python ones, tuples as lists."""
-    if isinstance(value, Mapping):
-        return {str(k): json_safe(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [json_safe(v) for v in value]
-    if isinstance(value, np.ndarray):
-        return json_safe(value.tolist())
-    if isinstance(value, np.generic):
-        value = value.item()
-    if isinstance(value, float) and not math.isfinite(value):
-        return "nan" if math.isnan(value) else ("inf" if value > 0 else "-inf")
-    if isinstance(value, Path):
-        return str(value)
-    return value
 
 
 def canonical_json(value: Any) -> str:
