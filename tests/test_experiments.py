@@ -174,6 +174,8 @@ BAD_SPECS = {
                        '[[blocks]]\nscenario = "front-to-rear"\nkwargs = {speed = 15.0, gap = 1.5}\n', "two runs are the same run"),
     "zero repetitions": ('repetitions = 0\n[[blocks]]\nscenario = "front-to-rear"\n', "repetitions"),
     "empty grid axis": ('[[blocks]]\nscenario = "front-to-rear"\n[blocks.grid]\nspeed = []\n', "speed: a grid axis needs"),
+    "repetitions as a string": ('repetitions = "8"\n[[blocks]]\nscenario = "front-to-rear"\n', "repetitions"),
+    "particles as a number": ('particles = 1\n[[blocks]]\nscenario = "front-to-rear"\n', "particles"),
 }
 
 
