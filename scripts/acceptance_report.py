@@ -16,9 +16,9 @@ Criteria (issue 3; the choices where the issue is not numeric are ours and print
   at least a quarter relative to the full model;
 - intersection: RS collision share <= 0.15; RNS collision share "clearly higher", read as at
   least 0.25 above RS (ours); the RNS median brake and steer RTs below the RS ones;
-- benign: every full-model run keeps |v - v0| <= 1 m/s and |y| <= (w - d)/2 of the ego lane
-  (0.965 m on the shipped road: lane width 3.65 m, car width 1.72 m); the no-norms runs are
-  described (how far they deviate), not judged.
+- benign: every full-model run keeps |v - v0| <= 1 m/s and |y - y_lane| <= (w - d)/2, the
+  lateral norm's normal band of the ego lane (w the shipped benign road's lane width, d the
+  car width: 0.965 m); the no-norms runs are described (how far they deviate), not judged.
 """
 
 from __future__ import annotations
@@ -30,8 +30,17 @@ from pathlib import Path
 import numpy as np
 
 from aidm.analysis.human import rt_percentiles
+from aidm.world.scenarios_lib import build
+from aidm.world.vehicle import VehicleParams
 
-LANE_HALF_FREE = (3.65 - 1.72) / 2  # m, benign ego lane: (w - d) / 2, the lateral norm's normal band
+
+def _benign_lane_band() -> float:
+    """Half-width (w - d) / 2 of the normal band of the shipped benign road's ego lane [m].
+    The CSV's ``max_abs_y`` is measured from y = 0, so the ego lane must be centred there."""
+    sc = build("benign")
+    if sc.ego.y != 0.0:
+        raise SystemExit(f"error: the benign ego lane is at y = {sc.ego.y} m, but max_abs_y is measured from y = 0")
+    return (sc.road.lane_width - VehicleParams().width) / 2
 
 
 def _rows(path: Path) -> list[dict]:
@@ -120,6 +129,7 @@ def benign(rows: list[dict]) -> list[str]:
     if not rows:
         return ["- benign: no runs"]
     out = []
+    band = _benign_lane_band()
     for var in ("full", "no-norms"):
         rs = [r for r in rows if r["variant"] == var]
         if not rs:
@@ -131,8 +141,8 @@ def benign(rows: list[dict]) -> list[str]:
         text = (f"- benign {var} (n={len(rs)}): max |dv| {min(dv):.2f}-{max(dv):.2f} m/s, max |y| "
                 f"{min(dy):.3f}-{max(dy):.3f} m, min a {min(amin):.2f} m/s^2, runs that re-planned {rp}")
         if var == "full":
-            met = max(dv) <= 1.0 and max(dy) <= LANE_HALF_FREE
-            text += f" (|dv| <= 1, |y| <= {LANE_HALF_FREE:.3f}): {_ok(met)}"
+            met = max(dv) <= 1.0 and max(dy) <= band
+            text += f" (|dv| <= 1, |y| <= {band:.3f}): {_ok(met)}"
         out.append(text)
     return out
 

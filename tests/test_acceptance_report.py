@@ -65,3 +65,6 @@ def test_intersection_and_benign(tmp_path):
     assert ok[0].endswith(": met") and "no-norms (n=8): max |dv| 9.00-9.00" in ok[1]
     bad = ar.benign([b("full", 0.4, 0.001)] * 7 + [b("full", 1.5, 0.001)])
     assert bad[0].endswith("**not met**")
+    # out of the lane's normal band, (3.65 - 1.72) / 2 = 0.965 m on the shipped benign road
+    assert "|y| <= 0.965" in ok[0]
+    assert ar.benign([b("full", 0.4, 1.0)])[0].endswith("**not met**")

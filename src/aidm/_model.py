@@ -22,9 +22,7 @@ from pathlib import Path
 from typing import Any, Mapping
 
 import numpy as np
-
 from pydantic import BaseModel, ConfigDict, Field, model_validator
-
 
 NON_FINITE = {"inf": float("inf"), "-inf": float("-inf"), "nan": float("nan")}
 

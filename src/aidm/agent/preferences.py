@@ -170,14 +170,14 @@ def make_pragmatic(dt: float, road, one_sided: bool,
         (count, lane_before), cost = jax.lax.scan(body, (count, lane_before), (straddle.T, lane.T), unroll=5)
         return cost.T, count, lane_before
 
-    def segment(num, desired_speed, noise, o, shared, ego, actions, carry, ego_tm):
+    def segment(num, desired_speed, noise, shared, ego, actions, carry, ego_tm):
         """Component sums over a segment of T consecutive steps.
 
         ego (M, T, 5) states after each action and ego_tm their step-major components
-        each (T, M) (``ego_rollout(..., step_major=True)``), actions (M, T, 2), noise (T, N, 5) and o
-        (T, N, 7) the shared observation draws of those steps, ``shared`` their
-        policy-independent terms (``shared_terms``), carry from ``initial_carry`` or a previous
-        segment. Returns ((M, 7) sums, carry).
+        each (T, M) (``ego_rollout(..., step_major=True)``), actions (M, T, 2), noise (T, N, 5)
+        the shared ego-observation noise of those steps, ``shared`` the policy-independent terms
+        of the steps' shared draws, the OV observation included (``shared_terms``), carry from
+        ``initial_carry`` or a previous segment. Returns ((M, 7) sums, carry).
         """
         pr, vp = num.preferences, num.vehicle
         cm_in, count_in, lane_in = carry
@@ -300,7 +300,7 @@ def make_pragmatic(dt: float, road, one_sided: bool,
         """(M, 7) components of full (M, H, 2) policies."""
         ego, ego_tm = ego_rollout(num, dt, ctx["ego0"], policies, step_major=True)
         carry = initial_carry(num, ctx["ego0"][1], policies.shape[0], ctx["ov_obs"].shape[1])
-        sums, _ = segment(num, ctx["desired_speed"], ctx["ego_noise"], ctx["ov_obs"], shared_of(ctx), ego, policies, carry, ego_tm)
+        sums, _ = segment(num, ctx["desired_speed"], ctx["ego_noise"], shared_of(ctx), ego, policies, carry, ego_tm)
         return sums
 
     def prefix(num, ctx, actions):
@@ -309,7 +309,7 @@ def make_pragmatic(dt: float, road, one_sided: bool,
         ego, ego_tm = ego_rollout(num, dt, ctx["ego0"], pols, step_major=True)
         carry = initial_carry(num, ctx["ego0"][1], 1, ctx["ov_obs"].shape[1])
         sh = jax.tree_util.tree_map(lambda x: x[:-1], shared_of(ctx))
-        sums, carry = segment(num, ctx["desired_speed"], ctx["ego_noise"][:-1], ctx["ov_obs"][:-1], sh, ego, pols, carry, ego_tm)
+        sums, carry = segment(num, ctx["desired_speed"], ctx["ego_noise"][:-1], sh, ego, pols, carry, ego_tm)
         return sums[0], carry, ego[0, -1]
 
     def last_step(num, ctx, prefix_out, last):
@@ -320,7 +320,7 @@ def make_pragmatic(dt: float, road, one_sided: bool,
         ego, ego_tm = ego_rollout(num, dt, ego_end, pols, step_major=True)
         carry = (jnp.broadcast_to(cm, (m,) + cm.shape[1:]), jnp.broadcast_to(count, (m,)), jnp.broadcast_to(lane_before, (m,)))
         sh = jax.tree_util.tree_map(lambda x: x[-1:], shared_of(ctx))
-        sums, _ = segment(num, ctx["desired_speed"], ctx["ego_noise"][-1:], ctx["ov_obs"][-1:], sh, ego, pols, carry, ego_tm)
+        sums, _ = segment(num, ctx["desired_speed"], ctx["ego_noise"][-1:], sh, ego, pols, carry, ego_tm)
         return sums + sums0[None, :]
 
     pragmatic.prefix = prefix
