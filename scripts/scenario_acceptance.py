@@ -2,8 +2,11 @@
 intersection (RS/RNS x 3 speeds), benign (full and no-norms), in W local processes.
 
     python scripts/scenario_acceptance.py --block lateral --seeds 16 --workers 2 [--set planner.elite_statistics=raw]
+    python scripts/scenario_acceptance.py --block lateral --ablation no-norms --seeds 32
 
-Writes results/acceptance_scenarios/<block>.csv, one row per run.
+Writes results/acceptance_scenarios/<block>.csv, one row per run (<block>-<ablation>.csv when
+--ablation names a driver variant other than the block's own: full for lateral and
+intersection; the benign and lateral-x10 blocks fix their variants and refuse --ablation).
 """
 
 from __future__ import annotations
@@ -54,15 +57,18 @@ def main():
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--out", default="results/acceptance_scenarios")
     ap.add_argument("--set", action="append", default=[])
+    ap.add_argument("--ablation", default="full", help="driver variant for the lateral and intersection blocks")
     args = ap.parse_args()
+    if args.ablation != "full" and args.block not in ("lateral", "intersection"):
+        ap.error("--ablation applies to the lateral and intersection blocks only")
     overrides = parse_sets(args.set)
     s = range(args.seeds)
     if args.block == "lateral":
-        jobs = [("lateral-incursion", {"variant": v}, "full", r, overrides) for v in ("steep", "medium", "shallow") for r in s]
+        jobs = [("lateral-incursion", {"variant": v}, args.ablation, r, overrides) for v in ("steep", "medium", "shallow") for r in s]
     elif args.block == "lateral-x10":
         jobs = [("lateral-incursion", {"variant": "medium"}, "policies-x10", r, overrides) for r in s]
     elif args.block == "intersection":
-        jobs = [("intersection", {"variant": v, "speed": sp}, "full", r, overrides) for v in ("rs", "rns") for sp in (14.66, 15.5, 16.33) for r in s]
+        jobs = [("intersection", {"variant": v, "speed": sp}, args.ablation, r, overrides) for v in ("rs", "rns") for sp in (14.66, 15.5, 16.33) for r in s]
     else:
         jobs = [("benign", {}, var, r, overrides) for var in ("full", "no-norms") for r in s]
     out = Path(args.out)
@@ -71,7 +77,7 @@ def main():
     rows = run_pool(_one, jobs, args.workers, lambda r: (
         f"{r['scenario']} {r.get('kw_variant', '')} {r.get('kw_speed', '')} {r['variant']} r{r['repetition']}: "
         f"{r.get('outcome', '')} brake {r.get('brake_rt')} steer {r.get('steer_rt')}"))
-    path = out / f"{args.block}.csv"
+    path = out / (f"{args.block}.csv" if args.ablation == "full" else f"{args.block}-{args.ablation}.csv")
     write_csv(rows, path)
     print(f"wrote {path}; total wall {time.time() - t0:.0f} s")
 

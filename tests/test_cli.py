@@ -10,6 +10,7 @@ import json
 import os
 import stat
 import tomllib
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -17,7 +18,7 @@ from typer.testing import CliRunner
 
 import aidm
 from aidm.agent.presets import resolve
-from aidm.cli import app, load_config, resolve_config, to_toml
+from aidm.cli import ConfigInput, app, load_config, parse_set, resolve_config, to_toml
 from aidm.seeding import run_identity, run_seed
 from aidm.sim.trace import read_parquet
 from aidm.world.scenario import front_to_rear
@@ -98,6 +99,17 @@ BAD_INPUTS = {
     "user variant shadows built-in": ([], "[variants.full.planner]\nn_policies = 5\n", "variants.full"),
     "missing config file": (["--config", "no/such/file.toml"], None, "config"),
     "variant name unusable in a file name": ([], '[variants."a/b".planner]\nn_policies = 5\n', "variants.a/b"),
+    "--set without '='": (["--set", "belief.n_particles"], None, "set"),
+    "--set without a section": (["--set", "n_particles=8"], None, "set"),
+    "--set without a value": (["--set", "belief.n_particles="], None, "set belief.n_particles"),
+    "--set of an unknown parameter": (["--set", "belief.n_particle=8"], None, "belief.n_particle"),
+    "--set of a wrong type": (["--set", "prediction.n_norm=true"], None, "prediction.n_norm"),
+    "--set of a wrong type as a string": (["--set", 'belief.n_particles="75"'], None, "belief.n_particles"),
+    "--set out of range": (["--set", "belief.n_particles=0"], None, "belief.n_particles"),
+    "--set of a section": (["--set", "driver.prediction=3"], None, "set"),
+    "--set through a value": (["--set", "belief.n_particles.x=3"], None, "belief.n_particles"),
+    "--set over a file's value": (["--set", "belief.n_particles.x=3"], "[driver.belief]\nn_particles = 8\n",
+                                  "set belief.n_particles.x"),
 }
 
 
@@ -173,6 +185,39 @@ def test_config_show_json_and_user_variants(tmp_path):
     assert resolve_config(None, None, load_config(json_cfg), sc)[2].preferences.t_react == 1.5
     # the command line wins over the file
     assert resolve_config(None, "full", load_config(json_cfg), sc)[1] == "full"
+
+
+def test_parse_set_reads_toml_values_and_bare_strings():
+    assert parse_set("belief.n_particles=75") == (("belief", "n_particles"), 75)
+    assert parse_set("perception.looming_threshold = 2e-3") == (("perception", "looming_threshold"), 0.002)
+    assert parse_set("planner.pedals.enabled=false") == (("planner", "pedals", "enabled"), False)
+    assert parse_set("planner.pedals.brake_apply_step=inf") == (("planner", "pedals", "brake_apply_step"), float("inf"))
+    assert parse_set("driver.prediction.norm_projection=held-steering-angle") == (
+        ("prediction", "norm_projection"), "held-steering-angle")
+    assert parse_set('planner.elite_statistics="raw"') == (("planner", "elite_statistics"), "raw")
+    assert parse_set("accumulator.log10_rate=-5.8") == (("accumulator", "log10_rate"), -5.8)
+
+
+def test_set_overrides_the_file_in_order_and_is_recorded(tmp_path):
+    cfg = _write(tmp_path, "[driver.belief]\nn_particles = 8\n[driver.planner]\nn_policies = 10\n")
+    argv = ["config", "show", "--format", "json", "--config", cfg, "--set", "belief.n_particles=12",
+            "--set", "prediction.norm_projection=held-steering-angle", "--set", "belief.n_particles=16",
+            "--set", "planner.pedals.enabled=false"]
+    result = runner.invoke(app, argv)
+    assert result.exit_code == 0, result.output
+    driver = json.loads(result.stdout)["driver"]
+    assert driver["belief"]["n_particles"] == 16  # the last --set wins, and --set wins over the file
+    assert driver["planner"]["n_policies"] == 10  # the file's other values stay
+    assert driver["prediction"]["norm_projection"] == "held-steering-angle"
+    assert driver["planner"]["pedals"]["enabled"] is False
+    assert driver["planner"]["pedals"]["hold_steps"] == 1  # a nested --set keeps the section's other fields
+    # the same through the Python entry points, without mutating what the file gave
+    source = ConfigInput(Path(cfg), ("belief.n_particles=12",))
+    assert load_config(source)["driver"]["belief"] == {"n_particles": 12}
+    assert load_config(Path(cfg))["driver"]["belief"] == {"n_particles": 8}
+    # --set alone, without a file
+    params = resolve_config(None, None, load_config(ConfigInput(None, ("prediction.n_norm=4",))), None)[2]
+    assert params.prediction.n_norm == 4
 
 
 # --------------------------------------------------------------------------- one real run

@@ -81,6 +81,12 @@ BAD_INPUTS = {
     "zero steps": (["lateral-incursion", "--steps", "0"], "steps", ">= 1"),
     "unknown preset": (["intersection", "--preset", "paper"], "preset", ""),
     "missing config": (["benign", "--config", "no/such.toml"], "config", "no such file"),
+    "--set of an unknown parameter": (["lateral-incursion", "--set", "prediction.norm_projektion=held-steering-angle"],
+                                      "prediction.norm_projektion", "unknown parameter"),
+    "--set of a value out of range": (["intersection", "--set", "belief.n_particles=0"], "belief.n_particles",
+                                      "greater than or equal to 1"),
+    "--set of a wrong type": (["benign", "--set", "planner.pedals.enabled=1"], "planner.pedals.enabled", "boolean"),
+    "--set without a value": (["no/such/scenario.toml", "--set", "belief.n_particles"], "set", "section.field=value"),
     "missing scenario file": (["no/such/scenario.toml"], "scenario", "no scenario file"),
     "unknown command": (["lateral"], "usage", "No such command"),
 }
@@ -132,6 +138,8 @@ ANIMATE_BAD = {
     "bad front-to-rear gap": (["front-to-rear", "--gap", "0"], "gap"),
     "bad suffix": (["benign", "--out", "run.avi"], "out"),
     "bad scenario file": (["no/such.toml"], "scenario"),
+    "bad --set": (["benign", "--set", "prediction.norm_projection=held"], "prediction.norm_projection"),
+    "--set for a recorded trace": (["run.parquet", "--set", "belief.n_particles=8"], "set"),
 }
 
 

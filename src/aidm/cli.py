@@ -41,6 +41,7 @@ import tempfile
 import time
 import tomllib
 import uuid
+from dataclasses import dataclass
 from datetime import datetime, timezone
 from pathlib import Path
 from typing import Any, Mapping, Optional
@@ -74,6 +75,61 @@ class InputError(Exception):
     def __init__(self, field: str, problem: str):
         super().__init__(f"{field}: {problem}")
         self.field, self.problem = field, problem
+
+
+@dataclass(frozen=True)
+class ConfigInput:
+    """Where a command's driver configuration comes from: the ``--config`` file (or None) and
+    the ``--set section.field=value`` items, applied after the file in the order given."""
+
+    path: Path | None = None
+    sets: tuple[str, ...] = ()
+
+
+def parse_set(item: str) -> tuple[tuple[str, ...], Any]:
+    """One ``--set`` item -> (parameter path, value).
+
+    The path is dotted into the driver parameters (``prediction.norm_projection``; a leading
+    ``driver.`` as in ``aidm config show`` is accepted). The value is read as a TOML value
+    (``75`` int, ``0.002`` float, ``true`` bool, ``inf``, ``"text"``); anything TOML cannot
+    read is taken as a string, so ``held-steering-angle`` needs no quotes. Types and ranges
+    are then checked by the parameter models like any file value.
+
+    >>> parse_set("prediction.norm_projection=held-steering-angle")
+    (('prediction', 'norm_projection'), 'held-steering-angle')
+    >>> parse_set("driver.planner.pedals.enabled=false")
+    (('planner', 'pedals', 'enabled'), False)
+    """
+    example = "e.g. --set prediction.norm_projection=held-steering-angle"
+    if "=" not in item:
+        raise InputError("set", f"{item!r}: expected section.field=value, {example}")
+    path_text, text = (part.strip() for part in item.split("=", 1))
+    keys = tuple(path_text.split("."))
+    if keys[0] == "driver":
+        keys = keys[1:]
+    if len(keys) < 2 or not all(_BARE_KEY.match(k) for k in keys):
+        raise InputError("set", f"{path_text!r}: expected a dotted parameter path section.field (see aidm config show), {example}")
+    if not text:
+        raise InputError(f"set {path_text}", "no value after '='")
+    try:
+        value = tomllib.loads(f"v = {text}")["v"]
+    except tomllib.TOMLDecodeError:
+        value = text
+    return keys, value
+
+
+def _apply_sets(driver: dict[str, Any], sets: tuple[str, ...]) -> dict[str, Any]:
+    """A copy of the file's ``driver`` table with the ``--set`` items merged in."""
+    merged = json.loads(json.dumps(driver))  # a deep copy of plain TOML data
+    for item in sets:
+        keys, value = parse_set(item)
+        table = merged
+        for depth, key in enumerate(keys[:-1]):
+            table = table.setdefault(key, {})
+            if not isinstance(table, dict):
+                raise InputError(f"set {'.'.join(keys)}", f"{'.'.join(keys[:depth + 1])} is a value, not a section")
+        table[keys[-1]] = value
+    return merged
 
 
 class _OneLineErrors(TyperGroup):
@@ -133,9 +189,19 @@ def _fail(err: Exception) -> typer.Exit:
     return typer.Exit(EXIT_BAD_INPUT)
 
 
-def load_config(path: Path | None) -> dict[str, Any]:
-    """Read and check the structure of a configuration file (values are checked by
-    ``resolve``). Returns ``{"preset", "variant", "driver", "variants"}`` (missing -> None/{})."""
+def load_config(source: ConfigInput | Path | None) -> dict[str, Any]:
+    """Read and check the structure of a configuration file and merge the ``--set`` items into
+    its ``driver`` table (values are checked by ``resolve``). Returns ``{"preset", "variant",
+    "driver", "variants"}`` (missing -> None/{})."""
+    if not isinstance(source, ConfigInput):
+        source = ConfigInput(source)
+    cfg = _load_config_file(source.path)
+    if source.sets:
+        cfg["driver"] = _apply_sets(cfg["driver"], source.sets)
+    return cfg
+
+
+def _load_config_file(path: Path | None) -> dict[str, Any]:
     cfg: dict[str, Any] = {"preset": None, "variant": None, "driver": {}, "variants": {}}
     if path is None:
         return cfg
@@ -211,7 +277,7 @@ def _scenario(name: str, speed: float, gap: float, steps: int) -> Scenario | Non
 
 
 def setup_front_to_rear(
-    speed: float, gap: float, steps: int, preset: str | None, variant: str | None, config: Path | None
+    speed: float, gap: float, steps: int, preset: str | None, variant: str | None, config: ConfigInput | Path | None
 ) -> tuple[Scenario, str, str, DriverParams, dict[str, Any]]:
     """Validate every input of a front-to-rear run before anything runs.
 
@@ -322,6 +388,17 @@ def _ms(stats: Mapping[str, Any], warm: bool = False) -> str:
     return f"{1e3 * stats['median_after_first_s']:.1f} ms median of later steps; {stats['count']} steps, {first}"
 
 
+_SET_HELP = ("override one driver parameter, section.field=value (repeatable; applied after --config), "
+             "e.g. --set prediction.norm_projection=held-steering-angle; names as in aidm config show")
+
+
+def _config_input(config: Path | None, sets: list[str] | None) -> ConfigInput | None:
+    """The ``--config`` file and ``--set`` items of a command, or None when neither is given."""
+    if config is None and not sets:
+        return None
+    return ConfigInput(config, tuple(sets or ()))
+
+
 # ----------------------------------------------------------------------------- simulate
 
 
@@ -333,6 +410,7 @@ def simulate_front_to_rear(
     variant: Optional[str] = typer.Option(None, help=f"ablation variant: {', '.join(VARIANTS)} or one defined in --config (default: full)"),
     preset: Optional[str] = typer.Option(None, help="parameter preset: published or documented (default: published)"),
     config: Optional[Path] = typer.Option(None, help="TOML file with driver.<section> overrides and variants.<name> tables (see aidm config show)"),
+    set_: Optional[list[str]] = typer.Option(None, "--set", help=_SET_HELP),
     out: Path = typer.Option(Path("results/simulate"), help="output folder"),
     steps: int = typer.Option(60, min=1, help="number of 0.2 s steps to simulate (60 = the paper's 12 s)"),
     particles: bool = typer.Option(False, "--particles", help="also store the predicted OV particles and planned ego trajectory per step in the Parquet file"),
@@ -343,7 +421,7 @@ def simulate_front_to_rear(
     from aidm.viz.figures import plot_run
 
     try:
-        scenario, preset, variant, params, cfg = setup_front_to_rear(speed, gap, steps, preset, variant, config)
+        scenario, preset, variant, params, cfg = setup_front_to_rear(speed, gap, steps, preset, variant, _config_input(config, set_))
         if out.exists() and not out.is_dir():
             raise InputError("out", f"{out} exists and is not a folder")
     except (InputError, ConfigError) as e:
@@ -421,7 +499,7 @@ _PARTICLES_HELP = "also store the predicted OV particles and planned ego traject
 
 
 def _simulate_scenario(command: str, *, variant: str | None = None, speed: float | None = None, path: str | None = None,
-                       seed: int, ablation: str | None, preset: str | None, config: Path | None, out: Path, steps: int | None,
+                       seed: int, ablation: str | None, preset: str | None, config: ConfigInput | None, out: Path, steps: int | None,
                        particles: bool) -> None:
     try:
         setup = cli_scenarios.setup_scenario(command, variant=variant, speed=speed, path=path, steps=steps, preset=preset,
@@ -438,12 +516,13 @@ def simulate_lateral_incursion(
     ablation: Optional[str] = typer.Option(None, help=_ABLATION_HELP),
     preset: Optional[str] = typer.Option(None, help="parameter preset: published or documented (default: published)"),
     config: Optional[Path] = typer.Option(None, help="TOML file with driver.<section> overrides and variants.<name> tables (see aidm config show)"),
+    set_: Optional[list[str]] = typer.Option(None, "--set", help=_SET_HELP),
     out: Path = typer.Option(Path("results/simulate"), help="output folder"),
     steps: Optional[int] = typer.Option(None, help=_STEPS_HELP + " (60)"),
     particles: bool = typer.Option(False, "--particles", help=_PARTICLES_HELP),
 ) -> None:
     """Opposite-direction lateral incursion at 17.88 m/s; writes <out>/<name>.parquet, .png, .json."""
-    _simulate_scenario("lateral-incursion", variant=variant, seed=seed, ablation=ablation, preset=preset, config=config,
+    _simulate_scenario("lateral-incursion", variant=variant, seed=seed, ablation=ablation, preset=preset, config=_config_input(config, set_),
                        out=out, steps=steps, particles=particles)
 
 
@@ -455,13 +534,14 @@ def simulate_intersection(
     ablation: Optional[str] = typer.Option(None, help=_ABLATION_HELP),
     preset: Optional[str] = typer.Option(None, help="parameter preset: published or documented (default: published)"),
     config: Optional[Path] = typer.Option(None, help="TOML configuration file (as for front-to-rear)"),
+    set_: Optional[list[str]] = typer.Option(None, "--set", help=_SET_HELP),
     out: Path = typer.Option(Path("results/simulate"), help="output folder"),
     steps: Optional[int] = typer.Option(None, help=_STEPS_HELP + " (50)"),
     particles: bool = typer.Option(False, "--particles", help=_PARTICLES_HELP),
 ) -> None:
     """Intersection, right turn into the ego's path; writes <out>/<name>.parquet, .png, .json."""
     _simulate_scenario("intersection", variant=variant, speed=speed, seed=seed, ablation=ablation, preset=preset,
-                       config=config, out=out, steps=steps, particles=particles)
+                       config=_config_input(config, set_), out=out, steps=steps, particles=particles)
 
 
 @simulate_app.command("benign")
@@ -470,12 +550,13 @@ def simulate_benign(
     ablation: Optional[str] = typer.Option(None, help=_ABLATION_HELP),
     preset: Optional[str] = typer.Option(None, help="parameter preset: published or documented (default: published)"),
     config: Optional[Path] = typer.Option(None, help="TOML configuration file (as for front-to-rear)"),
+    set_: Optional[list[str]] = typer.Option(None, "--set", help=_SET_HELP),
     out: Path = typer.Option(Path("results/simulate"), help="output folder"),
     steps: Optional[int] = typer.Option(None, help=_STEPS_HELP + " (60)"),
     particles: bool = typer.Option(False, "--particles", help=_PARTICLES_HELP),
 ) -> None:
     """Benign control: the oncoming vehicle passes in its own lane; writes <out>/<name>.parquet, .png, .json."""
-    _simulate_scenario("benign", seed=seed, ablation=ablation, preset=preset, config=config, out=out, steps=steps,
+    _simulate_scenario("benign", seed=seed, ablation=ablation, preset=preset, config=_config_input(config, set_), out=out, steps=steps,
                        particles=particles)
 
 
@@ -486,12 +567,13 @@ def simulate_file(
     ablation: Optional[str] = typer.Option(None, help=_ABLATION_HELP),
     preset: Optional[str] = typer.Option(None, help="parameter preset: published or documented (default: published)"),
     config: Optional[Path] = typer.Option(None, help="TOML configuration file (as for front-to-rear)"),
+    set_: Optional[list[str]] = typer.Option(None, "--set", help=_SET_HELP),
     out: Path = typer.Option(Path("results/simulate"), help="output folder"),
     steps: Optional[int] = typer.Option(None, help=_STEPS_HELP),
     particles: bool = typer.Option(False, "--particles", help=_PARTICLES_HELP),
 ) -> None:
     """A scenario TOML file: aidm simulate path/to/file.toml [options]; writes <out>/<name>.parquet, .png, .json."""
-    _simulate_scenario(cli_scenarios.FILE_COMMAND, path=path, seed=seed, ablation=ablation, preset=preset, config=config,
+    _simulate_scenario(cli_scenarios.FILE_COMMAND, path=path, seed=seed, ablation=ablation, preset=preset, config=_config_input(config, set_),
                        out=out, steps=steps, particles=particles)
 
 
@@ -508,6 +590,7 @@ def animate_command(
     ablation: Optional[str] = typer.Option(None, help=_ABLATION_HELP),
     preset: Optional[str] = typer.Option(None, help="parameter preset (published)"),
     config: Optional[Path] = typer.Option(None, help="TOML configuration file (as for simulate)"),
+    set_: Optional[list[str]] = typer.Option(None, "--set", help=_SET_HELP),
     steps: Optional[int] = typer.Option(None, help=_STEPS_HELP),
     out: Optional[Path] = typer.Option(None, help="video file, .mp4 or .gif (default: beside the trace file, or results/animate/<run>.mp4)"),
     gif: bool = typer.Option(False, "--gif", help="write a GIF (Pillow) instead of an MP4"),
@@ -518,7 +601,7 @@ def animate_command(
     planned ego trajectory and the evidence bar, beside speed, acceleration and steering-angle panels. MP4 through
     imageio-ffmpeg; a GIF where ffmpeg is unavailable or with --gif."""
     cli_scenarios.animate_target(target, variant=variant, speed=speed, gap=gap, seed=seed, ablation=ablation, preset=preset,
-                                 config=config, steps=steps, out=out, gif=gif, fps=fps, dpi=dpi)
+                                 config=_config_input(config, set_), steps=steps, out=out, gif=gif, fps=fps, dpi=dpi)
 
 
 # ----------------------------------------------------------------------------- bench
@@ -635,6 +718,7 @@ def bench(
     variant: Optional[str] = typer.Option(None, help="ablation variant (default: full)"),
     preset: Optional[str] = typer.Option(None, help="parameter preset (default: published)"),
     config: Optional[Path] = typer.Option(None, help="TOML configuration file (as for simulate)"),
+    set_: Optional[list[str]] = typer.Option(None, "--set", help=_SET_HELP),
     out: Path = typer.Option(Path("benchmarks/results.json"), help="JSON file to write"),
     compile_cache: bool = typer.Option(False, help="use the persistent compilation cache (compile_s then measures a load from disk)"),
     profile: bool = typer.Option(False, "--profile", help="also time each stage of a step (belief update, prediction, preferences, CEM, epistemic)"),
@@ -643,7 +727,7 @@ def bench(
     if not compile_cache:
         disable_persistent_cache()
     try:
-        _, preset, variant, params, _ = setup_front_to_rear(speed, gap, steps, preset, variant, config)
+        _, preset, variant, params, _ = setup_front_to_rear(speed, gap, steps, preset, variant, _config_input(config, set_))
         if out.is_dir():
             raise InputError("out", f"{out} is a folder; give a file name")
     except (InputError, ConfigError) as e:
@@ -680,6 +764,7 @@ def config_show(
     preset: Optional[str] = typer.Option(None, help="parameter preset (default: published)"),
     variant: Optional[str] = typer.Option(None, help="variant (default: full)"),
     config: Optional[Path] = typer.Option(None, help="configuration file to resolve"),
+    set_: Optional[list[str]] = typer.Option(None, "--set", help=_SET_HELP),
     scenario: str = typer.Option("front-to-rear", help="apply this scenario's driver overrides (published preset only): front-to-rear or none"),
     format: str = typer.Option("toml", "--format", help="toml or json"),
 ) -> None:
@@ -687,7 +772,7 @@ def config_show(
     try:
         if format not in ("toml", "json"):
             raise InputError("format", f"unknown format {format!r}; choose toml or json")
-        cfg = load_config(config)
+        cfg = load_config(_config_input(config, set_))
         sc = _scenario(scenario, 15.0, 1.5, 1)
         preset, variant, params = resolve_config(preset, variant, cfg, sc)
     except (InputError, ConfigError) as e:

@@ -34,9 +34,12 @@ import tempfile
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Mapping
+from typing import TYPE_CHECKING, Any, Mapping
 
 from typer.core import TyperGroup
+
+if TYPE_CHECKING:
+    from aidm.cli import ConfigInput
 
 SCENARIO_COMMANDS = ("lateral-incursion", "intersection", "benign", "file")
 """The scenario commands of ``simulate`` besides ``front-to-rear`` (``file``: hidden)."""
@@ -140,7 +143,7 @@ def build_scenario(command: str, *, variant: str | None = None, speed: float | N
 
 def setup_scenario(command: str, *, variant: str | None = None, speed: float | None = None, path: str | Path | None = None,
                    steps: int | None = None, preset: str | None = None, ablation: str | None = None,
-                   config: Path | None = None, out: Path | None = None) -> ScenarioSetup:
+                   config: ConfigInput | Path | None = None, out: Path | None = None) -> ScenarioSetup:
     """Validate every input of a scenario run before anything runs (see module doc).
 
     ``steps`` (default: the scenario's own duration) shortens or lengthens the run. Raises
@@ -376,7 +379,7 @@ def _fallback(path: Path, fmt: str) -> tuple[Path, str, str | None]:
 
 
 def animate_target(target: str, *, variant: str | None, speed: float | None, gap: float | None, seed: int | None,
-                   ablation: str | None, preset: str | None, config: Path | None, steps: int | None, out: Path | None,
+                   ablation: str | None, preset: str | None, config: ConfigInput | None, steps: int | None, out: Path | None,
                    gif: bool, fps: float, dpi: int | None) -> Path:
     """``aidm animate``: validate, (simulate,) render and write the video; returns its path."""
     import typer
@@ -394,7 +397,8 @@ def animate_target(target: str, *, variant: str | None, speed: float | None, gap
             raise _err("seed", f"must be >= 0, got {seed}")
         if target.lower().endswith(".parquet"):
             given = {"--variant": variant, "--speed": speed, "--gap": gap, "--seed": seed, "--ablation": ablation,
-                     "--preset": preset, "--config": config, "--steps": steps}
+                     "--preset": preset, "--config": config and config.path,
+                     "--set": config and (config.sets or None), "--steps": steps}
             for option, value in given.items():
                 if value is not None:
                     raise _err(option.lstrip("-"), "applies only when animate simulates the run; a trace file is animated as recorded")
