@@ -36,8 +36,13 @@ def _one(job):
         if isinstance(v, (list, tuple)):
             v = " ".join(f"{x:.1f}" for x in v)
         row[k] = v
-    row["evidence_at_onset"] = float(tr.evidence[4])
-    row["surprise_pre_onset"] = float(np.mean(tr.surprise[:4]))
+    # Like-for-like with the deposit's "E at onset" (spec/experiments.md §10.2): there it equals
+    # 4.0 x lambda x the pre-onset surprise per step in all 28 conditions, also where detection is
+    # immediate and our onset-step increment is twice the others; so it is E after the last step
+    # before the lead onset (t = 0.6 s), not after the onset step.
+    onset = int(np.argmax(tr.t >= s["lead_onset_time"] - 1e-9)) if s["lead_onset_time"] is not None else 4
+    row["evidence_at_onset"] = float(tr.evidence[onset - 1])
+    row["surprise_pre_onset"] = float(np.mean(tr.surprise[:onset]))
     return row
 
 
