@@ -855,7 +855,12 @@ def test_driver_accumulates_without_replanning(tiny_driver, tools, f2r):
 
 
 def test_no_evidence_accumulation_variant_replans_every_step(tiny_driver, tools, f2r):
+    from aidm.agent.driver import _compiled
+
     drv = _driver_with_rate(tiny_driver, tools, -20.0, f2r, variant="no-evidence-accumulation")
+    # the accumulator runs on the host: the variant shares the full model's compiled functions
+    full = tools.tiny_params(log10_rate=-20.0)
+    assert _compiled(drv.params, f2r.road, f2r.other_norms, f2r.dt) is _compiled(full, f2r.road, f2r.other_norms, f2r.dt)
     world, s, obs = tools.first_observation(f2r)
     st = tools.strong_state(drv.init(obs, jax.random.key(0)))
     for k in range(3):

@@ -8,6 +8,11 @@ host: the decision to re-plan selects which compiled function runs next, instead
 
 from __future__ import annotations
 
+HOST_SIDE_SECTIONS = ("accumulator",)
+"""Parameter sections read only here, on the host: they do not change any compiled function,
+so the compile-cache key leaves them out (no-evidence-accumulation shares the full model's
+compilation)."""
+
 
 def surprise(components) -> float:
     """Surprise [nats] from the 8 components (speed .. collision_safety, epistemic)."""

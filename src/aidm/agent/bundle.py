@@ -45,10 +45,13 @@ def numeric(model: BaseModel) -> Bundle:
     return out
 
 
-def static_key(model: BaseModel) -> tuple[tuple[str, Any], ...]:
-    """Hashable description of every non-float field (the compile-cache key)."""
+def static_key(model: BaseModel, exclude: tuple[str, ...] = ()) -> tuple[tuple[str, Any], ...]:
+    """Hashable description of every non-float field (the compile-cache key), leaving out the
+    top-level sections named in ``exclude``."""
     items: list[tuple[str, Any]] = []
     for name in type(model).model_fields:
+        if name in exclude:
+            continue
         value = getattr(model, name)
         if isinstance(value, BaseModel):
             items += [(f"{name}.{k}", v) for k, v in static_key(value)]

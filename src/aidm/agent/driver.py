@@ -77,7 +77,7 @@ def _n_elite(params: DriverParams) -> int:
 def _compiled(params: DriverParams, road, norms, dt: float):
     """Compiled step functions, cached per static configuration (floats are traced arguments,
     so runs that differ only in float parameters share one compilation)."""
-    key = (static_key(params), _n_elite(params), road, norms, dt)
+    key = (static_key(params, exclude=accumulator.HOST_SIDE_SECTIONS), _n_elite(params), road, norms, dt)
     if key not in _CACHE:
         _CACHE[key] = _build(params, road, norms, dt)
     return _CACHE[key]

@@ -34,6 +34,7 @@ import numpy as np
 
 import aidm
 from aidm._model import json_safe
+from aidm.agent.accumulator import HOST_SIDE_SECTIONS
 from aidm.agent.bundle import static_key
 from aidm.agent.params import DriverParams
 from aidm.agent.presets import ConfigError, resolve
@@ -274,7 +275,7 @@ def resolve_params(loaded: LoadedSpec, variant: str, pset: ParamChanges, scenari
 
 def _static_signature(params: DriverParams, scenario: Scenario) -> str:
     return canonical_json({
-        "params": [list(kv) for kv in static_key(params)],
+        "params": [list(kv) for kv in static_key(params, exclude=HOST_SIDE_SECTIONS)],
         "elite_fraction": params.planner.elite_fraction,
         "road": scenario.road.model_dump(),
         "norms": [n.model_dump() for n in scenario.other_norms],
