@@ -208,6 +208,37 @@ def test_dry_run_prints_the_expansion(tmp_path):
     assert "10432 runs" in result.stdout and not (tmp_path / "r").exists()
 
 
+def test_set_on_run_overrides_every_run_and_renames_the_spec(tmp_path):
+    spec = tmp_path / "s.toml"
+    spec.write_text('name = "s"\n[overrides]\n"planner.n_policies" = 50\n'
+                    '[[blocks]]\nscenario = "front-to-rear"\nvariants = ["full", "no-norms"]\n'
+                    '[blocks.grid]\nspeed = [15.0]\ngap = [1.0, 2.0]\n')
+    plain = load_spec(spec)
+    changed = load_spec(spec, {"prediction.norm_projection": "held-steering-angle", "planner.n_policies": 40})
+    again = load_spec(spec, {"planner.n_policies": 40, "prediction.norm_projection": "held-steering-angle"})
+    assert plain.name == "s" and changed.name.startswith("s+") and len(changed.name) == 2 + 8
+    assert again.name == changed.name  # the order of the --set items does not matter
+    assert "held-steering-angle" in changed.spec.description
+    runs, base = expand(changed), expand(plain)
+    assert {r.params.prediction.norm_projection for r in runs} == {"held-steering-angle"}
+    assert {r.params.planner.n_policies for r in runs} == {40}  # --set over the spec's own override
+    assert {r.params.planner.n_policies for r in base} == {50}
+    # the same seeds (paired with the unchanged spec), other run keys
+    assert [r.seed for r in runs] == [r.seed for r in base]
+    assert not {r.run_key for r in runs} & {r.run_key for r in base}
+    with pytest.raises(SpecError, match="unknown parameter 'predictio'"):
+        load_spec(spec, {"predictio.norm_projection": "x"})
+
+    result = runner.invoke(app, ["run", str(spec), "--dry-run", "--set", "belief.n_particles=50"])
+    assert result.exit_code == 0, result.output
+    assert "s+" in result.stdout and "4 runs" in result.stdout
+    for bad, needle in (("belief.n_particles=true", "belief.n_particles"), ("belief=3", "set"),
+                        ("prediction.norm_projection=held", "prediction.norm_projection")):
+        result = runner.invoke(app, ["run", str(spec), "--dry-run", "--set", bad, "--results", str(tmp_path / "r")])
+        assert result.exit_code == 2 and result.stderr.count("\n") == 1 and needle in result.stderr, result.stderr
+        assert not (tmp_path / "r").exists()
+
+
 def test_a_scenario_file_block_and_a_custom_variant(tmp_path):
     from aidm.world.loader import scenario_path
 

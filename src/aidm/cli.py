@@ -392,6 +392,10 @@ _SET_HELP = ("override one driver parameter, section.field=value (repeatable; ap
              "e.g. --set prediction.norm_projection=held-steering-angle; names as in aidm config show")
 
 
+_SPEC_SET_HELP = ("override one driver parameter in every run, section.field=value (repeatable; over the spec's own "
+                  "overrides); the spec is then named <name>+<hash>, and so is its default results folder")
+
+
 def _config_input(config: Path | None, sets: list[str] | None) -> ConfigInput | None:
     """The ``--config`` file and ``--set`` items of a command, or None when neither is given."""
     if config is None and not sets:
@@ -802,7 +806,7 @@ def _sweep_inputs(jobs: int | None, executor: str, scheduler: str | None, limit:
 
 
 def _run_spec(spec: str, jobs: int | None, executor: str, scheduler: str | None, results: Path | None,
-              limit: int | None, retry_errors: bool, dry_run: bool):
+              limit: int | None, retry_errors: bool, dry_run: bool, sets: list[str] | None = None):
     """Shared by ``run`` and ``reproduce``: validate, expand, run, print the summary table."""
     from aidm.experiments import SpecError, expand, load_spec
     from aidm.experiments.store import StoreLocked
@@ -810,7 +814,8 @@ def _run_spec(spec: str, jobs: int | None, executor: str, scheduler: str | None,
 
     try:
         _sweep_inputs(jobs, executor, scheduler, limit)
-        loaded = load_spec(spec)
+        overrides = {".".join(keys): value for keys, value in map(parse_set, sets or ())}
+        loaded = load_spec(spec, overrides)
         runs = expand(loaded)
     except (InputError, SpecError) as e:
         raise _fail(e if isinstance(e, InputError) else InputError("", str(e)))
@@ -855,9 +860,10 @@ def run_command(
     limit: Optional[int] = typer.Option(None, help="compute at most this many of the missing runs"),
     retry_errors: bool = typer.Option(False, "--retry-errors", help="also recompute runs stored with status 'error'"),
     dry_run: bool = typer.Option(False, "--dry-run", help="print what the spec expands to and stop"),
+    set_: Optional[list[str]] = typer.Option(None, "--set", help=_SPEC_SET_HELP),
 ) -> None:
     """Run an experiment spec: every run not yet in the results folder (resumable)."""
-    _run_spec(spec, jobs, executor, scheduler, results, limit, retry_errors, dry_run)
+    _run_spec(spec, jobs, executor, scheduler, results, limit, retry_errors, dry_run, set_)
 
 
 def _wide_console() -> Console:
@@ -952,6 +958,7 @@ def reproduce_command(
     scheduler: Optional[str] = typer.Option(None, help="Dask scheduler address (implies --executor dask)"),
     results: Optional[Path] = typer.Option(None, help="results folder (default: results/<profile>)"),
     out: Optional[Path] = typer.Option(None, help="HTML report (default: <results>/report.html)"),
+    set_: Optional[list[str]] = typer.Option(None, "--set", help=_SPEC_SET_HELP),
 ) -> None:
     """Run the profile's experiment spec (resumable), then write the report."""
     if profile not in PROFILES:
@@ -959,7 +966,7 @@ def reproduce_command(
     if out is not None and out.is_dir():
         raise _fail(InputError("out", f"{out} is a folder; give a file name"))
     t0 = time.perf_counter()
-    _, results_dir, _ = _run_spec(profile, jobs, executor, scheduler, results, None, False, False)
+    _, results_dir, _ = _run_spec(profile, jobs, executor, scheduler, results, None, False, False, set_)
     out = out if out is not None else results_dir / "report.html"
     _build_report(results_dir, out)
     Console().print(f"wrote {out}  (reproduce {profile}: {time.perf_counter() - t0:.0f} s)")

@@ -37,7 +37,9 @@ Unknown keys anywhere are rejected with a ``SpecError`` whose message names the 
 
 from __future__ import annotations
 
+import hashlib
 import inspect
+import json
 import math
 import tomllib
 import typing
@@ -110,8 +112,8 @@ def check_path(path: str) -> None:
         fields = model.model_fields
         where = ".".join(parts[: i + 1])
         if part not in fields:
-            section = ".".join(parts[:i]) or "the driver parameters"
-            raise ValueError(f"unknown parameter {where!r} ({section} has: {', '.join(fields)})")
+            known = f"{'.'.join(parts[:i])} has" if i else "the sections are"
+            raise ValueError(f"unknown parameter {where!r} ({known}: {', '.join(fields)})")
         sub = _model_of(fields[part].annotation)
         if i == len(parts) - 1:
             if sub is not None:
@@ -369,9 +371,15 @@ def parse_spec(data: dict[str, Any], *, source: str = "spec", default_name: str 
     return LoadedSpec(spec=spec, name=spec.name or default_name, source=source, base=base or Path.cwd())
 
 
-def load_spec(name_or_path: str | Path) -> "LoadedSpec":
+def load_spec(name_or_path: str | Path, overrides: dict[str, Any] | None = None) -> "LoadedSpec":
     """Read and validate a spec file (or a shipped spec by name: ``paper``, ``quick``,
-    ``sensitivity``)."""
+    ``sensitivity``).
+
+    ``overrides`` (dotted path -> value, e.g. from ``aidm run --set``) are merged over the
+    spec's own ``overrides`` and validated with them. They change every run, so the spec is
+    renamed ``<name>+<8 hex digits of their hash>``: its default results folder and the
+    ``spec`` column of its summaries then differ from the unchanged spec's, and a report never
+    pools runs of the two configurations by accident."""
     path = spec_path(name_or_path)
     try:
         data = tomllib.loads(path.read_text())
@@ -379,7 +387,18 @@ def load_spec(name_or_path: str | Path) -> "LoadedSpec":
         raise SpecError(f"{path}: malformed TOML: {e}") from None
     except (OSError, UnicodeDecodeError) as e:
         raise SpecError(f"{path}: cannot be read: {e}") from None
-    return parse_spec(data, source=str(path), default_name=path.stem, base=path.parent)
+    if not overrides:
+        return parse_spec(data, source=str(path), default_name=path.stem, base=path.parent)
+    try:
+        merged = {**_checked_overrides(data.get("overrides")), **_checked_overrides(overrides)}
+    except ValueError as e:
+        raise SpecError(f"set: {e}") from None
+    data = {**data, "overrides": merged}
+    loaded = parse_spec(data, source=str(path), default_name=path.stem, base=path.parent)
+    digest = hashlib.sha256(json.dumps(overrides, sort_keys=True).encode()).hexdigest()[:8]
+    listed = ", ".join(f"{k}={v!r}" for k, v in overrides.items())
+    spec = loaded.spec.model_copy(update={"description": f"{loaded.spec.description} [--set {listed}]".strip()})
+    return loaded.model_copy(update={"spec": spec, "name": f"{loaded.name}+{digest}"})
 
 
 class LoadedSpec(BaseModel):
