@@ -7,29 +7,18 @@ from typing import Any
 
 
 def parse_sets(items: list[str]) -> dict[str, Any]:
-    """Nested overrides from ``--set dotted.path=value`` items (ints, floats, else strings).
+    """Nested overrides from ``--set section.field=value`` items, read as ``aidm --set`` reads
+    them (``aidm.cli.parse_set``: TOML values, a bare word is a string).
 
-    >>> parse_sets(["planner.n_policies=10", "planner.elite_statistics=raw", "accumulator.log10_rate=-5.8"])
-    {'planner': {'n_policies': 10, 'elite_statistics': 'raw'}, 'accumulator': {'log10_rate': -5.8}}
+    >>> parse_sets(["planner.n_policies=10", "planner.elite_statistics=raw", "planner.pedals.enabled=false"])
+    {'planner': {'n_policies': 10, 'elite_statistics': 'raw', 'pedals': {'enabled': False}}}
     """
-    overrides: dict[str, Any] = {}
-    for item in items:
-        if "=" not in item:
-            raise SystemExit(f"error: --set {item!r}: expected dotted.path=value")
-        path, text = item.split("=", 1)
-        value: Any = text
-        for cast in (int, float):
-            try:
-                value = cast(text)
-                break
-            except ValueError:
-                continue
-        node = overrides
-        *head, last = path.split(".")
-        for key in head:
-            node = node.setdefault(key, {})
-        node[last] = value
-    return overrides
+    from aidm.cli import InputError, apply_sets
+
+    try:
+        return apply_sets({}, tuple(items))
+    except InputError as e:
+        raise SystemExit(f"error: {e.field}: {e.problem}") from None
 
 
 def init_worker() -> None:

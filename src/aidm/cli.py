@@ -118,7 +118,7 @@ def parse_set(item: str) -> tuple[tuple[str, ...], Any]:
     return keys, value
 
 
-def _apply_sets(driver: dict[str, Any], sets: tuple[str, ...]) -> dict[str, Any]:
+def apply_sets(driver: dict[str, Any], sets: tuple[str, ...]) -> dict[str, Any]:
     """A copy of the file's ``driver`` table with the ``--set`` items merged in."""
     merged = json.loads(json.dumps(driver))  # a deep copy of plain TOML data
     for item in sets:
@@ -197,7 +197,7 @@ def load_config(source: ConfigInput | Path | None) -> dict[str, Any]:
         source = ConfigInput(source)
     cfg = _load_config_file(source.path)
     if source.sets:
-        cfg["driver"] = _apply_sets(cfg["driver"], source.sets)
+        cfg["driver"] = apply_sets(cfg["driver"], source.sets)
     return cfg
 
 
