@@ -232,6 +232,8 @@ def test_simulate_lateral_incursion_writes_trace_figure_record(runs):
     assert s["outcome"] in ("passed_left", "passed_right", "collision")
     assert rec["scenario"]["source"] == {"builder": "lateral-incursion", "kwargs": {"variant": "steep"}}
     assert rec["details"]["onset_time"] == pytest.approx(0.4)
+    d = rec["details"]
+    assert f"{d['min_y']:.2f} … {d['max_y']:.2f} m" in result.stdout  # the lane-keeping row
     trace = A.load_trace(folder / f"{stem}.parquet")  # --particles: the arrays are back
     assert A.has_particles(trace) and trace.predicted_ov_xy.shape[1:] == (6, 6, 2) and trace.planned_ego.shape[1:] == (6, 5)
 

@@ -339,6 +339,9 @@ def print_summary(setup: ScenarioSetup, repetition: int, seed_value: int, row: M
     ]
     if extra.get("min_speed") is not None:
         rows.append(("min ego speed", _fmt(extra["min_speed"], "m/s")))
+    if extra.get("min_y") is not None and extra.get("max_y") is not None:
+        # the benign control's lane-keeping check reads this (ego lane centre at y = 0)
+        rows.append(("ego lateral position, min … max", f"{extra['min_y']:.2f} … {extra['max_y']:.2f} m"))
     rows += [
         ("wall time / step, extension", _ms(timing["extend"])),
         ("wall time / step, re-plan", _ms(timing["replan"])),
