@@ -218,6 +218,8 @@ def test_set_on_run_overrides_every_run_and_renames_the_spec(tmp_path):
     again = load_spec(spec, {"planner.n_policies": 40, "prediction.norm_projection": "held-steering-angle"})
     assert plain.name == "s" and changed.name.startswith("s+") and len(changed.name) == 2 + 8
     assert again.name == changed.name  # the order of the --set items does not matter
+    nested = load_spec(spec, {"planner": {"n_policies": 40}, "prediction": {"norm_projection": "held-steering-angle"}})
+    assert nested.name == changed.name  # nor whether they come nested or dotted
     assert "held-steering-angle" in changed.spec.description
     runs, base = expand(changed), expand(plain)
     assert {r.params.prediction.norm_projection for r in runs} == {"held-steering-angle"}

@@ -378,8 +378,8 @@ def load_spec(name_or_path: str | Path, overrides: dict[str, Any] | None = None)
     ``overrides`` (dotted path -> value, e.g. from ``aidm run --set``) are merged over the
     spec's own ``overrides`` and validated with them. They change every run, so the spec is
     renamed ``<name>+<8 hex digits of their hash>``: its default results folder and the
-    ``spec`` column of its summaries then differ from the unchanged spec's, and a report never
-    pools runs of the two configurations by accident."""
+    ``spec`` column of its summaries then differ from the unchanged spec's, so by default a
+    report does not pool runs of the two configurations."""
     path = spec_path(name_or_path)
     try:
         data = tomllib.loads(path.read_text())
@@ -390,13 +390,14 @@ def load_spec(name_or_path: str | Path, overrides: dict[str, Any] | None = None)
     if not overrides:
         return parse_spec(data, source=str(path), default_name=path.stem, base=path.parent)
     try:
-        merged = {**_checked_overrides(data.get("overrides")), **_checked_overrides(overrides)}
+        extra = _checked_overrides(overrides)  # flat dotted paths, however they were given
+        merged = {**_checked_overrides(data.get("overrides")), **extra}
     except ValueError as e:
         raise SpecError(f"set: {e}") from None
     data = {**data, "overrides": merged}
     loaded = parse_spec(data, source=str(path), default_name=path.stem, base=path.parent)
-    digest = hashlib.sha256(json.dumps(overrides, sort_keys=True).encode()).hexdigest()[:8]
-    listed = ", ".join(f"{k}={v!r}" for k, v in overrides.items())
+    digest = hashlib.sha256(json.dumps(extra, sort_keys=True).encode()).hexdigest()[:8]
+    listed = ", ".join(f"{k}={v!r}" for k, v in extra.items())
     spec = loaded.spec.model_copy(update={"description": f"{loaded.spec.description} [--set {listed}]".strip()})
     return loaded.model_copy(update={"spec": spec, "name": f"{loaded.name}+{digest}"})
 
