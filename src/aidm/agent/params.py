@@ -40,7 +40,7 @@ class PerceptionParams(StrictModel):
         "below threshold a particle's predicted ddphi is its value at zero relative velocity, d a_c/D ('zero-velocity'), or 0 ('zero'); the observation's is always 0")
     subthreshold_ddphi_sd: float = param(5e-4, "rad/s^2", "calibrated (NOT FOUND): 0.2 m/s^2 belief spread at 26.7 m", "sd of the ddphi channel below threshold (absolute)", gt=0)
     subthreshold_ddphi_sd_space: Literal["angle", "acceleration"] = param(
-        "angle", "-", "our choice (NOT FOUND)",
+        "acceleration", "-", "maintainers' decision D2 (docs/model_choices.md): 'acceleration' in published, 'angle' in documented",
         "below threshold the ddphi sd is subthreshold_ddphi_sd at every distance ('angle', the paper's constant-in-angle-space noise) "
         "or subthreshold_accel_sd mapped to angle space at the particle's distance, d/(dx^2 + d^2/4) x it ('acceleration': the same "
         "believed lead-acceleration spread at every distance)")
@@ -70,7 +70,7 @@ class PredictionParams(StrictModel):
     n_norm: int = param(32, "-", "SI §2.1, Code (N_norm)", "tournament candidates per particle per step M_n", ge=1)
     norm_horizon: int = param(20, "steps", "Paper Table 1", "held-control projection horizon H_n", ge=1)
     norm_projection: Literal["held-controls", "held-steering-angle"] = param(
-        "held-controls", "-", "spec/model.md §6.2 (held-controls); our alternative (NOT FOUND in the released code)",
+        "held-steering-angle", "-", "maintainers' decision D1 (docs/model_choices.md), both presets; 'held-controls' is the spec's first reading",
         "what the H_n projection holds: the candidate's (a, omega), or its a and steering angle (omega = 0 after the first step)")
     marginal_level: float = param(1e-3, "-", "Code (weigh_particles)", "normative probability in a marginal band", gt=0, le=1)
     violation_factor: float = param(1e-2, "-", "Code (full_violation_factor)", "gross violation level = marginal_level x this", gt=0, le=1)

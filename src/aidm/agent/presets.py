@@ -18,6 +18,8 @@ PRESETS = ("published", "documented")
 
 # The paper/SI text where it differs from the released code (spec/model.md §12).
 DOCUMENTED_OVERRIDES: dict[str, Any] = {
+    # Decision D2: the paper's design statement, noise constant in phi-space.
+    "perception": {"subthreshold_ddphi_sd_space": "angle"},
     "preferences": {
         "g_leave_road": -5000.0,
         "inverse_tau_one_sided": False,
