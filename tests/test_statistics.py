@@ -279,10 +279,13 @@ def f2r_rows(offset_rt=0.0, offset_decel=0.0):
             for seed in range(3):
                 x = 0.1 + 0.2 * seed + 0.1 * gap
                 rows.append({"scenario": "front-to-rear", "status": "ok", "speed": speed, "gap": gap, "seed": seed,
-                             "brake_rt_fit": float(rt(gap)) + offset_rt, "inverse_ttc_at_brake": x,
+                             "outcome": ("brake_only", "brake_steer")[seed % 2], "brake_rt_fit": float(rt(gap)) + offset_rt, "inverse_ttc_at_brake": x,
                              "min_acceleration": float(dec(x)) + offset_decel, "decel_slope": float(dec(x)) + offset_decel})
     rows.append({"scenario": "front-to-rear", "status": "ok", "gap": 2.0, "brake_rt_fit": None,  # steering only
-                 "inverse_ttc_at_brake": None, "min_acceleration": -0.1, "decel_slope": None})
+                 "outcome": "lane_change", "inverse_ttc_at_brake": None, "min_acceleration": -0.1, "decel_slope": None})
+    for outcome in ("collision", "lane_change", "leave_road", "braking_pre"):  # braked, but not a Fig. 6 point
+        rows.append({"scenario": "front-to-rear", "status": "ok", "gap": 2.0, "outcome": outcome, "brake_rt_fit": 5.0,
+                     "inverse_ttc_at_brake": 0.5, "min_acceleration": -0.5, "decel_slope": -0.5})
     rows.append({"scenario": "front-to-rear", "status": "error", "gap": 2.0, "brake_rt_fit": 99.0})
     return rows
 
@@ -385,39 +388,81 @@ def test_speed_fit_finds_a_breakpoint_between_samples():
     assert f2r.decel_slope(tr) == pytest.approx(-5.0)
 
 
-def test_speed_fit_window_ends_at_first_standstill_and_grid_is_fine():
-    t = np.arange(40) * DT
-    v = np.maximum(15.0 - 6.0 * np.maximum(t - 1.43, 0.0), 0.0)  # standstill from t = 3.93 s
-    fit = f2r.speed_fit(trace_with_speed(v))
-    assert fit.window_end == pytest.approx(4.0)  # first sample at v <= 0.01 m/s
-    # the clamped standstill sample (0 instead of the line's -0.42 m/s) pulls the least-squares
-    # breakpoint one grid step early: 1.42 s, not 1.43 s
-    assert fit.breakpoint == pytest.approx(1.42, abs=1e-9)
-    assert fit.slope == pytest.approx(-6.0, rel=0.02)
-    without_clamp = f2r.speed_fit(trace_with_speed(15.0 - 6.0 * np.maximum(t - 1.43, 0.0)))
-    assert without_clamp.breakpoint == pytest.approx(1.43, abs=1e-9)  # 1.43 is on the 0.01 s grid
+def _piecewise_speed(t, breakpoint, phases, v0=15.0):
+    """Speed samples at ``t`` of a run at ``v0`` until ``breakpoint``, then the constant
+    accelerations ``phases`` = [(duration [s] or None for the rest, a [m/s^2]), ...], never
+    below 0 (exact integration, so the breakpoint can fall between samples)."""
+    v = np.full(t.shape, v0)
+    edges, start = [], breakpoint
+    for duration, a in phases:
+        end = np.inf if duration is None else start + duration
+        edges.append((start, end, a))
+        start = end
+    for i, ti in enumerate(t):
+        speed = v0
+        for s0, s1, a in edges:
+            if ti <= s0:
+                break
+            speed = max(speed + a * (min(ti, s1) - s0), 0.0)
+        v[i] = speed
+    return v
 
 
-def test_speed_fit_least_squares_on_a_noisy_trace_matches_brute_force():
+@pytest.mark.parametrize("case, breakpoint, phases, creep", [
+    # a stop, then creeping at 0.02-0.1 m/s for seconds (the issue's no-pedal-constraints run)
+    ("stop then creep", 1.37, [(None, -6.0)], True),
+    # braking released: the speed then stays constant
+    ("brake release", 1.51, [(1.2, -5.0), (None, 0.0)], False),
+    # a lane change: braking, then the ego speeds up again past the lead
+    ("lane change", 2.13, [(1.0, -3.0), (0.2, -0.2), (None, 1.0)], False),
+    # a second, harder braking phase after a release through the a0 hold
+    ("second braking phase", 1.29, [(1.0, -3.0), (0.2, -0.2), (0.4, 0.0), (None, -6.0)], False),
+    # a stop right on a sample
+    ("stop on a sample", 1.4, [(None, -6.25)], False),
+])
+def test_speed_fit_finds_the_first_falling_segment_whatever_follows(case, breakpoint, phases, creep):
+    t = np.arange(60) * DT
+    v = _piecewise_speed(t, breakpoint, phases)
+    if creep:
+        stopped = np.flatnonzero(v <= 0.0)
+        first = stopped[0]
+        v[first + 3:first + 20] = 0.02 + 0.08 * np.abs(np.sin(np.arange(17)))  # creeping after the stop
+    brake_from = int(np.ceil(breakpoint / DT))
+    fit = f2r.speed_fit(trace_with_speed(v, brake_from=brake_from))
+    assert fit is not None, case
+    assert fit.breakpoint == pytest.approx(breakpoint, abs=0.02), case
+    assert fit.response_time == pytest.approx(breakpoint - 0.8, abs=0.02), case
+    first_decel = phases[0][1]
+    assert fit.slope == pytest.approx(first_decel, rel=0.05), case  # the first falling segment's slope
+    assert fit.window_end <= breakpoint + (phases[0][0] or 15.0 / -first_decel) + DT + 1e-9, case
+
+
+def test_speed_fit_agrees_with_pwlf_global_fit():
+    """The grid + Brent search finds the least-squares breakpoint that pwlf's global optimiser
+    (differential evolution over the continuous breakpoint, a constant then a linear segment)
+    finds, on noisy braking traces."""
+    pwlf = pytest.importorskip("pwlf")
     rng = np.random.default_rng(0)
+    t = np.arange(0, 3.01, DT)
+    for breakpoint in (1.23, 1.61, 2.05):
+        v = 20.0 - 4.0 * np.maximum(t - breakpoint, 0.0) + rng.normal(scale=0.05, size=t.size)
+        ts, vs = t[4:], v[4:]
+        ours = f2r.two_segment_fit(ts, vs)
+        model = pwlf.PiecewiseLinFit(ts, vs, degree=[0, 1])
+        breaks = model.fit(2, seed=1, popsize=20, tol=0, atol=1e-10, polish=True, maxiter=200)
+        assert ours[0] == pytest.approx(breaks[1], abs=1e-3)
+        assert ours[3] == pytest.approx(model.ssr, rel=1e-6, abs=1e-12)
+        assert ours[1] == pytest.approx(model.slopes[1], rel=1e-3)
+
+
+def test_speed_fit_ignores_a_noise_dip_before_braking():
+    rng = np.random.default_rng(3)
     t = np.arange(25) * DT
     v = 20.0 - 4.0 * np.maximum(t - 1.9, 0.0) + rng.normal(scale=0.05, size=t.size)
-    v[-1] = v.min() - 0.01  # keep the minimum at the end
-    fit = f2r.speed_fit(trace_with_speed(v))
-    ts, vs = t[4:], v[4:]
-
-    def sse(tb):
-        h = np.maximum(ts - tb, 0.0)
-        A = np.stack([np.ones_like(h), h], 1)
-        coef, *_ = np.linalg.lstsq(A, vs, rcond=None)
-        return float(((A @ coef - vs) ** 2).sum())
-
-    fine = np.arange(ts[0], ts[-2] + 1e-9, 0.001)
-    best = fine[np.argmin([sse(g) for g in fine])]
-    assert abs(fit.breakpoint - best) <= 0.01  # the 0.01 s grid finds the optimum to its spacing
-    coarse = np.linspace(ts[0], ts[-2], int(round((ts[-2] - ts[0]) / 0.01)) + 1)
-    assert fit.sse == pytest.approx(min(sse(g) for g in coarse), rel=1e-9)  # and is the best on it
-    assert fit.sse == pytest.approx(sse(fit.breakpoint), rel=1e-9)
+    v[5] -= 0.2  # a dip of -1 m/s^2 over one step before the braking starts
+    fit = f2r.speed_fit(trace_with_speed(v, brake_from=10))
+    assert fit.breakpoint == pytest.approx(1.9, abs=0.05)
+    assert fit.window_end == pytest.approx(t[-1])
 
 
 def test_speed_fit_is_none_without_braking_or_onset():

@@ -3,7 +3,10 @@
 Small pure functions of a ``Trace``; each states its definition. Most are the deposit-style
 proxies of the OSF analysis (§6.1 d, e); the paper's own measures (§6.1 a-c) are the
 piecewise-linear brake response time ``brake_rt_fit``, the fitted deceleration
-``decel_slope`` and ``inverse_ttc_at_brake`` (see ``speed_fit``). Times are in seconds; a
+``decel_slope`` (both from one ``speed_fit``, over the first braking phase only) and
+``inverse_ttc_at_brake``. The paper's I_Delta and I_a use the ``brake_only`` and
+``brake_steer`` runs only (``FIT_OUTCOMES``; decision D4 of the maintainers, checked on the
+deposit's own Fig. 6 points in ``aidm/data/source_data``). Times are in seconds; a
 measurement that does not occur in the run is ``None``.
 
 Step conventions: arrays are indexed by step k at t_k = k dt (``aidm.sim.trace``). The lead's
@@ -41,11 +44,17 @@ spec leaves the steering threshold of brake_steer_post open (§6.1 e)."""
 VEHICLE_LENGTH = 4.2
 """m: vehicle length of both vehicles (Paper); bumper-to-bumper gap = centre distance - 4.2 m."""
 FIT_RESOLUTION = 0.01
-"""s: spacing of the breakpoint grid of ``speed_fit`` (§6.1 a: <= 0.01 s)."""
-STANDSTILL_SPEED = 0.01
-"""m/s: the ego is at a standstill at or below this speed (end of the ``speed_fit`` window)."""
+"""s: spacing of the breakpoint grid of ``speed_fit`` before its continuous refinement."""
+FALL_DECEL = 0.5
+"""m/s^2: the ego's speed is "falling" over a step when it drops faster than this. The first
+falling segment of ``speed_fit`` ends at the first sample after which the speed stops falling
+so (a standstill, creeping, a brake release, the a0 hold before a new braking phase). Our
+choice: half the -1 m/s^2 braking threshold, above the -0.2 m/s^2 pedal hold."""
 
 OUTCOMES = ("leave_road", "collision", "braking_pre", "lane_change", "brake_steer", "brake_only", "none")
+FIT_OUTCOMES = ("brake_only", "brake_steer")
+"""Outcome classes whose runs enter I_Delta and I_a (the paper's Fig. 6 points: the deposit has
+files for these and for collisions, and only brake + brake_steer reproduce its I values)."""
 
 
 def _first(mask: np.ndarray, start: int = 0) -> int | None:
@@ -125,15 +134,15 @@ def detection_prediction(
 
 @dataclass(frozen=True)
 class SpeedFit:
-    """Continuous two-segment fit of the ego speed (§6.1 a): v(t) = level for t <= breakpoint,
-    level + slope (t - breakpoint) after it, least squares over the samples of
-    [window_start, window_end]."""
+    """Continuous two-segment fit of the ego speed over its first braking phase (§6.1 a):
+    v(t) = level for t <= breakpoint, level + slope (t - breakpoint) after it, least squares
+    over the samples of [window_start, window_end]."""
 
     breakpoint: float  # t_b [s]
     slope: float  # s [m/s^2], the fitted deceleration (negative when braking)
     level: float  # c [m/s]
     window_start: float  # the lead onset [s]
-    window_end: float  # first standstill, else time of the minimum speed [s]
+    window_end: float  # end of the first falling segment [s]
     sse: float  # sum of squared residuals [(m/s)^2]
 
     @property
@@ -142,43 +151,102 @@ class SpeedFit:
         return round(self.breakpoint - self.window_start, 9)
 
 
-def speed_fit(trace: Trace, resolution: float = FIT_RESOLUTION, standstill: float = STANDSTILL_SPEED) -> SpeedFit | None:
-    """The paper's piecewise-linear brake-response fit (§6.1 a, after Markkula et al. 2016).
+def first_braking_window(t, v, start: int, anchor: int | None = None, fall_decel: float = FALL_DECEL) -> tuple[int, int] | None:
+    """Sample range (start, end) of the speed up to the end of its first falling segment:
+    the first falling step (v drops faster than ``fall_decel`` m/s^2 over it) at or after
+    ``anchor`` (default ``start``; ``speed_fit`` passes the brake onset, so that a noise dip
+    before the braking cannot end the window); ``end`` = the last sample before the first
+    later sample at which the speed stops falling (that sample itself when the segment would
+    otherwise keep fewer than two samples), or the last sample. None when the speed never
+    falls.
+    ``t``, ``v``: (T,) [s], [m/s]; ``start``, ``anchor``: sample indices."""
+    t, v = np.asarray(t, dtype=float), np.asarray(v, dtype=float)
+    falling = (v[:-1] - v[1:]) >= fall_decel * np.diff(t)  # (T-1,) step k -> k+1 falls
+    k_fall = _first(falling, start if anchor is None else max(anchor, start))
+    if k_fall is None:
+        return None
+    k_stop = _first(~falling, k_fall)
+    if k_stop is None:
+        return start, len(v) - 1
+    # The kink into whatever follows lies inside the step before k_stop (or at it), so the
+    # sample k_stop is usually off the falling line (a standstill clamped at 0, a released
+    # brake) and would pull the fit; it is left out while the segment keeps two samples.
+    return start, (k_stop - 1 if k_stop - 1 > k_fall else k_stop)
 
-    Window: the samples k_onset .. k_end, k_onset the lead onset step, k_end the first step at
-    or after it with v_ego <= ``standstill``, else the (first) step of the minimum speed.
-    Model: continuous, two segments, v(t) = c for t <= t_b and c + s (t - t_b) after; for every
-    t_b on a grid of spacing <= ``resolution`` from the window start to its last sample but
-    one, (c, s) by linear least squares; the t_b of least squared error wins (the earliest on a
-    tie). None when there is no lead onset, the ego never brakes at or after it
-    (``brake_onset`` is None: steering-only runs are excluded from the RT comparison, Paper),
-    the window has fewer than 3 samples, or the best fit has no falling segment (s >= 0).
+
+def two_segment_fit(ts, vs, resolution: float = FIT_RESOLUTION) -> tuple[float, float, float, float]:
+    """Least-squares continuous "constant, then linear" fit of ``vs`` (n,) over ``ts`` (n,),
+    n >= 3: returns (breakpoint, slope, level, sse).
+
+    For a fixed breakpoint t_b the model c + s max(t - t_b, 0) is linear in (c, s), solved in
+    closed form; t_b is searched over a grid of spacing <= ``resolution`` from ts[0] to ts[-2]
+    (every grid value leaves at least one sample on the sloped side) and the best grid value
+    is refined to the continuous optimum by bounded Brent minimisation
+    (``scipy.optimize.minimize_scalar``) over the neighbouring grid cells. A one-dimensional
+    problem with a closed-form inner solution needs no global optimiser: pwlf's differential
+    evolution finds the same breakpoint (tests/test_statistics.py) at 0.1-3 s per run against
+    about a millisecond here, which matters over the paper's 10 000 runs.
+    """
+    from scipy.optimize import minimize_scalar
+
+    ts, vs = np.asarray(ts, dtype=float), np.asarray(vs, dtype=float)
+    n = ts.size
+
+    def solve(tb):
+        tb = np.atleast_1d(np.asarray(tb, dtype=float))
+        h = np.maximum(ts[None, :] - tb[:, None], 0.0)  # (G, n) sloped-segment regressor
+        sh, shh = h.sum(axis=1), (h**2).sum(axis=1)
+        sv, shv = vs.sum(), (h * vs).sum(axis=1)
+        det = n * shh - sh**2  # > 0 while at least one sample lies after t_b
+        c = (shh * sv - sh * shv) / det
+        s = (n * shv - sh * sv) / det
+        sse = ((c[:, None] + s[:, None] * h - vs[None, :]) ** 2).sum(axis=1)
+        return c, s, sse
+
+    n_grid = int(np.ceil((ts[-2] - ts[0]) / resolution - 1e-9)) + 1
+    grid = np.linspace(ts[0], ts[-2], max(n_grid, 2))
+    _, _, sse = solve(grid)
+    i = int(np.argmin(sse))  # the earliest on a tie
+    lo, hi = grid[max(i - 1, 0)], grid[min(i + 1, grid.size - 1)]
+    tb = float(grid[i])
+    if hi > lo:
+        res = minimize_scalar(lambda x: float(solve(x)[2][0]), bounds=(lo, hi), method="bounded",
+                              options={"xatol": 1e-6})
+        if res.success and res.fun < sse[i]:
+            tb = float(res.x)
+    c, s, e = solve(tb)
+    return tb, float(s[0]), float(c[0]), float(e[0])
+
+
+def speed_fit(trace: Trace, resolution: float = FIT_RESOLUTION, fall_decel: float = FALL_DECEL) -> SpeedFit | None:
+    """The paper's piecewise-linear brake-response fit (Methods; §6.1 a, after Markkula et al.
+    2016): the time at which the initial constant speed switches to the first falling
+    segment, and that segment's slope (the fitted deceleration).
+
+    Window: from the lead onset sample to the end of the first falling speed segment
+    (``first_braking_window``), so whatever follows the first braking (a stop and creeping, a
+    brake release, a lane change, a second braking phase) does not enter the fit; then
+    ``two_segment_fit`` over the window. None when there is no lead onset, the ego never
+    brakes at or after it (``brake_onset`` is None: steering-only runs are excluded from the RT
+    comparison, Paper), the speed never falls, the window has fewer than 3 samples, or the
+    best fit has no falling segment (slope >= 0).
     """
     k0 = lead_onset_step(trace)
-    if k0 is None or brake_onset(trace) is None:
+    if k0 is None:
+        return None
+    k_brake = _first(np.asarray(trace.action[:, 0]) <= BRAKE_ACCEL, k0)
+    if k_brake is None:
         return None
     t = np.asarray(trace.t, dtype=float)
     v = np.asarray(trace.ego[:, 4], dtype=float)
-    k_stop = _first(v <= standstill, k0)
-    k1 = k_stop if k_stop is not None else k0 + int(np.argmin(v[k0:]))
-    if k1 - k0 < 2:
+    window = first_braking_window(t, v, k0, k_brake, fall_decel)
+    if window is None or window[1] - window[0] < 2:
         return None
-    ts, vs = t[k0:k1 + 1], v[k0:k1 + 1]
-    n_grid = int(np.ceil((ts[-2] - ts[0]) / resolution - 1e-9)) + 1
-    tb = np.linspace(ts[0], ts[-2], max(n_grid, 2))  # (G,)
-    h = np.maximum(ts[None, :] - tb[:, None], 0.0)  # (G, n) falling-segment regressor
-    n = ts.size
-    sh, shh = h.sum(axis=1), (h**2).sum(axis=1)
-    sv, shv = vs.sum(), (h * vs).sum(axis=1)
-    det = n * shh - sh**2  # > 0: at least one sample lies after every grid breakpoint
-    c = (shh * sv - sh * shv) / det
-    s = (n * shv - sh * sv) / det
-    sse = ((c[:, None] + s[:, None] * h - vs[None, :]) ** 2).sum(axis=1)
-    best = int(np.argmin(sse))
-    if not s[best] < 0:
+    k_start, k_end = window
+    tb, slope, level, sse = two_segment_fit(t[k_start:k_end + 1], v[k_start:k_end + 1], resolution)
+    if not slope < 0:
         return None
-    return SpeedFit(breakpoint=float(tb[best]), slope=float(s[best]), level=float(c[best]), window_start=float(ts[0]),
-                    window_end=float(ts[-1]), sse=float(sse[best]))
+    return SpeedFit(breakpoint=tb, slope=slope, level=level, window_start=float(t[k_start]), window_end=float(t[k_end]), sse=sse)
 
 
 def brake_rt_fit(trace: Trace) -> float | None:

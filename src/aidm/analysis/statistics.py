@@ -41,9 +41,11 @@ Paper metrics from summary rows (``front_to_rear_metrics``, ``lateral_incursion_
 ``intersection_metrics``) return ``MetricResult`` objects; a metric whose human data are
 missing has ``mean = None`` and a ``reason``. Our choices there (the spec leaves them open):
 
-- I_Delta: x = the condition's bumper-to-bumper time gap, y = ``brake_rt_fit`` (runs without a
-  fitted brake response are excluded, as the paper excludes steering-only runs); support
-  0.9-3.6 s. I_a: x = ``inverse_ttc_at_brake``, y = ``min_acceleration`` (the Source Data and
+- I_Delta: x = the condition's bumper-to-bumper time gap, y = ``brake_rt_fit``; only the runs
+  of outcome ``brake_only`` or ``brake_steer`` (``front_to_rear.FIT_OUTCOMES``) with a fitted
+  brake response enter: collisions, lane changes, road departures and steering-only runs are
+  left out, as in the paper's Fig. 6 (decision D4: on the deposit's own points this
+  reproduces the paper's I values, tests/test_source_data.py); support 0.9-3.6 s. I_a: x = ``inverse_ttc_at_brake``, y = ``min_acceleration`` (the Source Data and
   the human line use the minimum acceleration); ``I_a_slope`` uses the fitted slope
   ``decel_slope`` instead (the Methods text); support 0-1 1/s.
 - W: per (scenario variant, response) W between the model RTs (runs without that response are
@@ -68,6 +70,7 @@ from typing import Any, Protocol
 import numpy as np
 
 from aidm.analysis import human
+from aidm.analysis.front_to_rear import FIT_OUTCOMES
 
 N_SAMPLES = 10_000
 """Posterior samples of (alpha, beta) for I, and bootstrap resamples (Paper, Methods)."""
@@ -420,7 +423,7 @@ def front_to_rear_metrics(rows: Iterable[Mapping[str, Any]], *, rng: np.random.G
     Each metric draws from its own child generator, so they do not depend on each other."""
     gen = _rng(rng)
     rs = ok_rows(rows, "front-to-rear")
-    braked = [r for r in rs if finite_or_none(r.get("brake_rt_fit")) is not None]
+    braked = [r for r in rs if finite_or_none(r.get("brake_rt_fit")) is not None and r.get("outcome") in FIT_OUTCOMES]
     rt = [(finite_or_none(r.get("gap")), finite_or_none(r.get("brake_rt_fit"))) for r in braked if finite_or_none(r.get("gap")) is not None]
     lines = human.front_to_rear_lines()
 
