@@ -2,7 +2,9 @@
 
 Layers (each depends only on the ones listed before it): ``aidm.world`` (generative process),
 ``aidm.agent`` (generative model and driver), ``aidm.sim`` (closed loop), ``aidm.viz``,
-``aidm.cli``. Float64 is switched on for JAX on import because the expected-free-energy terms
+``aidm.cli``. The public driver API for other simulators is exported here (``aidm.api``:
+``HumanDriver``, ``VehicleState``, ``Action``, ``RoadDescription``, ``Explanation``,
+``InputError``; imported on first use). Float64 is switched on for JAX on import because the expected-free-energy terms
 span eight orders of magnitude (costs 1e5, tie-breaking speed terms 1e-3).
 """
 
@@ -19,3 +21,20 @@ if _cache:
     jax.config.update("jax_persistent_cache_min_compile_time_secs", 1.0)
 
 __version__ = "0.1.0"
+
+_API = ("Action", "Explanation", "HumanDriver", "InputError", "RoadDescription", "VehicleState")
+__all__ = list(_API) + ["__version__"]
+
+
+def __getattr__(name):
+    # The driver API is imported on first use, so `import aidm` stays light (the agent, and
+    # JAX's compilation of it, load only when a driver is made).
+    if name in _API:
+        from aidm import api
+
+        return getattr(api, name)
+    raise AttributeError(f"module 'aidm' has no attribute {name!r}")
+
+
+def __dir__():
+    return sorted(set(globals()) | set(_API))

@@ -53,14 +53,26 @@ class World:
         new, a_eff = _step(state5, control, dt, vp.lf, vp.lr, vp.a_max, vp.w_max, vp.delta_max, vp.v_max)
         return np.asarray(new), float(a_eff)
 
-    def step(self, state: WorldState, ego_action: np.ndarray) -> WorldState:
-        """Advance both vehicles by one step; ``ego_action`` (2,) = (a, omega)."""
+    def script_controls(self, state: WorldState) -> tuple[float, float, Any]:
+        """The OV script's commanded (a [m/s^2], omega [rad/s], new memory) for the step
+        starting at ``state`` (``aidm.world.scripts.controls``)."""
+        return controls(
+            self.scenario.other_script, state.t, self.scenario.dt, state.commanded, other=state.other, ego=state.ego, vehicle=self.vehicle
+        )
+
+    def step(self, state: WorldState, ego_action: np.ndarray, other_control: np.ndarray | None = None) -> WorldState:
+        """Advance both vehicles by one step; ``ego_action`` (2,) = (a, omega).
+
+        ``other_control`` (2,) = (a, omega) drives the OV instead of its script (the script's
+        memory is then left as it is); both controls are clipped to the vehicle's limits."""
         dt = self.scenario.dt
         ego, _ = self._advance(state.ego, np.asarray(ego_action, dtype=float))
-        a_cmd, w_cmd, memory = controls(
-            self.scenario.other_script, state.t, dt, state.commanded, other=state.other, ego=state.ego, vehicle=self.vehicle
-        )
-        other5, a_eff = self._advance(state.other[:5], np.array([a_cmd, w_cmd]))
+        if other_control is None:
+            a_cmd, w_cmd, memory = self.script_controls(state)
+            control = np.array([a_cmd, w_cmd])
+        else:
+            control, memory = np.asarray(other_control, dtype=float), state.commanded
+        other5, a_eff = self._advance(state.other[:5], control)
         w_eff = (other5[3] - state.other[3]) / dt
         other = np.concatenate([other5, [a_eff, w_eff]])
         return WorldState(t=round(state.t + dt, 10), ego=ego, other=other, commanded=memory)
