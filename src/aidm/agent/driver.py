@@ -96,7 +96,7 @@ class ModelParts(NamedTuple):
 def model_parts(params: DriverParams, road, norms, dt: float) -> ModelParts:
     pp, pr, pe, be = params.prediction, params.preferences, params.perception, params.belief
     p_n = make_normative_probability(norms)
-    transition = make_transition(p_n, pp.n_norm, pp.norm_horizon, dt, pp.norm_projection)
+    transition = make_transition(p_n, pp.n_norm, pp.norm_horizon, dt, pp.norm_projection, pp.norm_projection_speed)
     return ModelParts(
         transition=transition,
         predict=make_predict(transition, pp.horizon),

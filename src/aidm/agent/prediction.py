@@ -150,15 +150,21 @@ def lazy_gumbel_argmax(gumbel, upper, exact_log_weight, first: int = LAZY_FIRST,
     return winner
 
 
-def make_transition(p_n, n_norm: int, norm_horizon: int, dt: float, projection: str = "held-controls"):
+def make_transition(p_n, n_norm: int, norm_horizon: int, dt: float, projection: str = "held-controls",
+                    projection_speed: str = "held-acceleration"):
     """Build ``transition(num, ov (..., 7), key, scale) -> ov' (..., 7)``.
 
     ``projection`` is what the H_n-step compliance projection holds after the candidate's
     first step: ``"held-controls"`` keeps its (a, omega) (spec §6.2), ``"held-steering-angle"``
     keeps a and the steering angle reached (omega = 0), see docs/model_choices.md.
+    ``projection_speed`` is what it does with the speed: ``"held-acceleration"`` keeps the
+    candidate's acceleration (the speed changes linearly, stopping at 0), ``"held-speed"``
+    keeps the speed the candidate reached (a = 0 in the projection).
     """
     if projection not in ("held-controls", "held-steering-angle"):
         raise ValueError(f"unknown norm projection {projection!r}")
+    if projection_speed not in ("held-acceleration", "held-speed"):
+        raise ValueError(f"unknown norm projection speed {projection_speed!r}")
 
     def with_controls(state5, next5, a_eff):
         w_eff = (next5[..., 3] - state5[..., 3]) / dt
@@ -167,6 +173,8 @@ def make_transition(p_n, n_norm: int, norm_horizon: int, dt: float, projection: 
     def project(num, nxt5, ctrl):
         """(..., K, 5) candidates after their first step -> after the H_n-step projection."""
         vp = num.vehicle
+        if projection_speed == "held-speed":
+            ctrl = ctrl.at[..., 0].set(0.0)
         if REFERENCE_PATHS:  # the plain loop of bicycle steps that roll_held_controls equals
             held = ctrl if projection == "held-controls" else ctrl.at[..., 1].set(0.0)
 
