@@ -22,6 +22,12 @@ if _cache:
 
 __version__ = "0.1.0"
 
+# With Gymnasium installed (the `integrations` extra), register the aidm/... environment ids
+# (entry points as strings: the environments load on gymnasium.make).
+from aidm._gym_registration import register_if_installed as _register_gym  # noqa: E402
+
+_register_gym()
+
 _API = ("Action", "Explanation", "HumanDriver", "InputError", "RoadDescription", "VehicleState")
 __all__ = list(_API) + ["__version__"]
 

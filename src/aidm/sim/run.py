@@ -90,7 +90,9 @@ class ClosedLoop:
         self.state = world.step(state, rec["action"][-1], other_control)
         return self.state
 
-    def trace(self) -> Trace:
+    def trace(self, particles: bool = True) -> Trace:
+        """The steps so far; ``particles=False`` leaves out the per-step predicted particles,
+        planned trajectories and belief particles (empty arrays; cheaper for measurements)."""
         sc, rec = self.scenario, self._rec
         meta = {"scenario": sc.name, "condition": sc.condition, "seed": self.seed, "dt": sc.dt, "onset_time": sc.onset_time}
         a = np.asarray
@@ -99,7 +101,9 @@ class ClosedLoop:
             surprise=a(rec["surprise"]), evidence=a(rec["evidence"]), replanned=a(rec["replanned"]),
             components_reference=a(rec["cref"]), components_executed=a(rec["cexe"]),
             belief_mean=a(rec["bm"]), belief_sd=a(rec["bs"]), collided=a(rec["coll"]), departed=a(rec["dep"]),
-            predicted_ov_xy=a(rec["pred"]), planned_ego=a(rec["plan"]), belief_particles=a(rec["particles"]), meta=meta,
+            predicted_ov_xy=a(rec["pred"]) if particles else np.zeros((self.k, 0, 0, 2)),
+            planned_ego=a(rec["plan"]) if particles else np.zeros((self.k, 0, 5)),
+            belief_particles=a(rec["particles"]) if particles else None, meta=meta,
             timing={k: list(v) for k, v in self.timing.items()},
         )
 
