@@ -20,6 +20,8 @@ where the quantity does not occur or is not defined for the scenario):
   braking onset, first a_OV < -0.1 m/s^2; lateral incursion: the incursion trigger;
   intersection, benign and custom: ``meta["onset_time"]``);
 - front-to-rear only (``front_to_rear.summary``): ``brake_onset``, ``perception_delay``,
+  ``detection_prediction`` (when the true looming rate crosses the threshold, the delay the
+  threshold mechanism predicts),
   ``first_replan_after_onset``, ``min_acceleration`` (the deposit-style proxies, §6.1 d) and
   ``brake_rt_fit``, ``decel_slope``, ``inverse_ttc_at_brake`` (the paper's piecewise-linear
   speed fit, §6.1 a-c);
@@ -41,8 +43,8 @@ SCENARIO_KINDS = ("front-to-rear", "lateral-incursion", "intersection", "benign"
 
 MEASUREMENT_FIELDS = (
     "scenario", "scenario_variant", "speed", "gap", "outcome", "brake_rt", "steer_rt", "brake_onset",
-    "perception_delay", "first_replan_after_onset", "min_acceleration", "brake_rt_fit", "decel_slope",
-    "inverse_ttc_at_brake", "collided", "departed",
+    "perception_delay", "detection_prediction", "first_replan_after_onset", "min_acceleration", "brake_rt_fit",
+    "decel_slope", "inverse_ttc_at_brake", "collided", "departed",
 )
 """The keys of ``summarise``'s result, in column order."""
 
@@ -104,7 +106,8 @@ def summarise(trace: Trace, scenario: Any) -> dict[str, Any]:
     if kind == "front-to-rear":
         m = front_to_rear.summary(trace)
         onset = front_to_rear.lead_onset_time(trace)
-        for key in ("outcome", "brake_onset", "perception_delay", "first_replan_after_onset", "min_acceleration") + FIT_FIELDS:
+        for key in ("outcome", "brake_onset", "perception_delay", "detection_prediction", "first_replan_after_onset",
+                    "min_acceleration") + FIT_FIELDS:
             row[key] = m[key]
         if onset is not None:
             row["brake_rt"] = R.brake_response_time(trace, onset)
@@ -121,7 +124,8 @@ def summarise(trace: Trace, scenario: Any) -> dict[str, Any]:
         row["brake_rt"] = R.brake_response_time(trace, onset)
         row["steer_rt"] = R.steer_response_time(trace, onset)
         row["outcome"] = "collision" if row["collided"] else ("leave_road" if row["departed"] else "none")
-    for key in ("brake_rt", "steer_rt", "brake_onset", "perception_delay", "first_replan_after_onset", "min_acceleration") + FIT_FIELDS:
+    for key in ("brake_rt", "steer_rt", "brake_onset", "perception_delay", "detection_prediction", "first_replan_after_onset",
+                "min_acceleration") + FIT_FIELDS:
         row[key] = _finite_or_none(row[key])
     row["collided"] = bool(np.bool_(row["collided"]))
     row["departed"] = bool(np.bool_(row["departed"]))

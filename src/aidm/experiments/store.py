@@ -48,6 +48,7 @@ SUMMARY_SCHEMA = pa.schema([
     ("steer_rt", pa.float64()),
     ("brake_onset", pa.float64()),
     ("perception_delay", pa.float64()),
+    ("detection_prediction", pa.float64()),
     ("first_replan_after_onset", pa.float64()),
     ("min_acceleration", pa.float64()),
     ("brake_rt_fit", pa.float64()),
@@ -66,7 +67,7 @@ hold null measurements (``collided``/``departed`` included) and the error messag
 SUMMARY_COLUMNS = tuple(SUMMARY_SCHEMA.names)
 
 UNITS = {
-    "speed": "m/s", "gap": "s", "brake_rt": "s", "steer_rt": "s", "brake_onset": "s", "perception_delay": "s",
+    "speed": "m/s", "gap": "s", "brake_rt": "s", "steer_rt": "s", "brake_onset": "s", "perception_delay": "s", "detection_prediction": "s",
     "first_replan_after_onset": "s", "min_acceleration": "m/s^2", "brake_rt_fit": "s", "decel_slope": "m/s^2",
     "inverse_ttc_at_brake": "1/s", "wall_s": "s",
 }
