@@ -177,7 +177,7 @@ def test_figures_embed_as_png(built):
     alts = [a for a, _ in images]
     for expected in ("P(brake only) vs gap", "brake RT vs gap", "deceleration vs inverse TTC", "lateral-incursion outcomes",
                      "lateral-incursion response times", "intersection outcomes", "intersection response times",
-                     "ablation grid", "sensitivity full"):
+                     "Fig. 6-style ablation grid", "sensitivity full"):
         assert expected in alts
     for _, data in images:
         png = base64.b64decode(data)

@@ -28,8 +28,8 @@ def register() -> None:
 def register_if_installed() -> None:
     from importlib.util import find_spec
 
-    if find_spec("gymnasium") is not None:
-        try:
+    try:
+        if find_spec("gymnasium") is not None:
             register()
-        except Exception:  # a broken Gymnasium install must not break `import aidm`
-            pass
+    except Exception:  # a missing or broken Gymnasium must not break `import aidm`
+        pass

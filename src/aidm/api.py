@@ -603,16 +603,29 @@ class HumanDriver:
         self._last = None
         self._retarget = False
 
-    def attend(self, other: VehicleState | None = None) -> None:
+    def attend(self, other: VehicleState | None = None, road: RoadDescription | None = None) -> None:
         """Tell the driver that from the next ``act`` on it attends to a *different* other
         vehicle: its belief is rebuilt from its first look at that vehicle (its plan, evidence
         and desired speed are kept). Without this, a jump in the other vehicle's state reads
-        as an impossible motion of the same vehicle. ``other`` is accepted for symmetry and
-        only checked; the next ``act`` brings the state."""
+        as an impossible motion of the same vehicle. ``other`` is only checked (the next
+        ``act`` brings the state). ``road``: a new road description (e.g. the new vehicle's
+        norms); the parameters stay those of ``reset`` (a road with other driver overrides is
+        refused), and a road not seen before compiles the driver's step anew."""
+        from aidm.agent.driver import Driver
+
         if self._state is None:
             raise RuntimeError("HumanDriver.attend() before reset()")
         if other is not None:
             self._checked_state("other", other)
+        if road is not None:
+            if not isinstance(road, RoadDescription):
+                raise InputError("road", f"expected an aidm.RoadDescription, got {type(road).__name__}")
+            if self._resolve(road.driver_overrides) != self._params:
+                raise InputError("road.driver_overrides", "a new road in attend() must not change the driver's parameters; reset() instead")
+            d = self._driver
+            if d.road != road.road or d.norms != tuple(road.other_norms):
+                self._driver = Driver(self._params, road.road, road.other_norms, self.dt)
+            self._road = road
         self._retarget = True
 
     def act(self, ego: VehicleState, other: VehicleState) -> Action:

@@ -379,6 +379,17 @@ METRICS: dict[str, tuple[str, str]] = {
 }
 """key -> (label, unit) of every fit metric, in the order of the paper's Fig. 6 rows."""
 
+PAPER_FULL_MODEL: dict[str, tuple[float, float | None]] = {
+    "I_rt": (0.02, 0.01),
+    "I_decel": (0.50, 0.06),
+    "W_lateral": (0.46, None),
+    "JSD_intersection": (0.02, None),
+    "W_intersection": (0.38, None),
+}
+"""The paper's Fig. 6 values of the full model, key -> (mean, SD or None where only the mean
+is given): the values named in issue 14 (read from the figure; the text states none), the SDs
+of I_Delta and I_a from the maintainers' decision D4. Shown beside ours as the reference."""
+
 
 def finite_or_none(v) -> float | None:
     """A finite float, or None for None / NaN / non-numbers."""

@@ -75,7 +75,7 @@ RT_MEDIAN_TOLERANCE = 0.2
 """s: the paper's "median reaction times generally not being apart more than 0.2 s"."""
 FIG6_BOUNDS = {"I_rt": 0.05, "I_decel": 0.6, "W_lateral": 0.55, "JSD_intersection": 0.05, "W_intersection": 0.45}
 """Upper bounds of the full model's Fig. 6 statistics on paper-sized runs (issue 14)."""
-FIG6_PAPER = {"I_rt": 0.02, "I_decel": 0.50, "W_lateral": 0.46, "JSD_intersection": 0.02, "W_intersection": 0.38}
+FIG6_PAPER = {k: m for k, (m, _sd) in statistics.PAPER_FULL_MODEL.items()}
 """The paper's Fig. 6 full-model values (shown as the reference)."""
 BENIGN_SPEED_TOLERANCE = 1.0
 """m/s: the benign control keeps its speed within this of the initial speed."""

@@ -309,9 +309,11 @@ def rt_boxplots(rows: Iterable[Mapping[str, Any]], scenario: str) -> Figure:
 # --- metric tables ------------------------------------------------------------------------------
 
 
-def ablation_grid(table: Mapping[str, Mapping[str, MetricResult]], metrics: Sequence[str] | None = None) -> Figure:
-    """Every variant (x) x every metric (one panel each): mean +- SD; a panel whose metric is
-    not computable for any variant says why."""
+def ablation_grid(table: Mapping[str, Mapping[str, MetricResult]], metrics: Sequence[str] | None = None,
+                  reference: Mapping[str, tuple[float, float | None]] | None = None) -> Figure:
+    """Every variant (x) x every metric (one panel each): mean +- SD, as the paper's Fig. 6; a
+    panel whose metric is not computable for any variant says why. ``reference`` (metric ->
+    (mean, SD or None)): the paper's full-model values, drawn as a red diamond beside ``full``."""
     metrics = list(metrics or METRICS)
     variants = order_variants(table)
     ncol = 4
@@ -329,6 +331,12 @@ def ablation_grid(table: Mapping[str, Mapping[str, MetricResult]], metrics: Sequ
                         ecolor="k", capsize=3)
             if res[0] is not None and res[0].available and variants[0] == "full":
                 ax.axhline(res[0].mean, color="0.6", lw=0.8, ls=":")
+        ref = (reference or {}).get(m)
+        if ref is not None and "full" in variants:
+            i = variants.index("full")
+            ax.errorbar([i + 0.25], [ref[0]], yerr=None if ref[1] is None else [ref[1]], fmt="D", color="tab:red", ms=5,
+                        capsize=3, label="paper (full)")
+            ax.legend(fontsize=6, loc="best")
             ax.set_xticks(range(len(variants)), variants, rotation=60, ha="right", fontsize=7)
             ax.set_xlim(-0.5, len(variants) - 0.5)
         label, unit = METRICS.get(m, (m, ""))

@@ -201,7 +201,10 @@ def _row_specs() -> list[RowSpec]:
         "W_intersection": "RT percentiles, Ziraldo et al. 2020 (26 per variant)",
     }
     for key, (label, unit) in S.METRICS.items():
-        specs.append(RowSpec("Fit to human data (lower is better)", label, unit, human_text[key], fig6,
+        paper = S.PAPER_FULL_MODEL.get(key)
+        target = fig6 if paper is None else (f"full model {paper[0]:.2f}" + ("" if paper[1] is None else f" ± {paper[1]:.2f}")
+                                             + " (Fig. 6)")
+        specs.append(RowSpec("Fit to human data (lower is better)", label, unit, human_text[key], target,
                              lambda rows, rng, n, m, key=key: _metric_cell(m.get(key)), lower_is_better=True))
 
     f2r_t = _targets("front_to_rear_baseline.csv")
@@ -437,7 +440,9 @@ def _figures(default_rows, variants, metrics, sens_metrics) -> str:
             out.append(_img(F.outcome_bars(rows, scen, tg), f"{scen} outcomes", f"{scen}: outcome shares, model (left) and human (right)."))
             out.append(_img(F.rt_boxplots(rows, scen), f"{scen} response times",
                             f"{scen}: brake and steer RTs, model box (min–max whiskers) beside the human percentiles (0/25/50/75/100)."))
-    out.append(_img(F.ablation_grid(metrics), "ablation grid", "Every variant × every fit metric, mean ± SD."))
+    out.append(_img(F.ablation_grid(metrics, reference=S.PAPER_FULL_MODEL), "Fig. 6-style ablation grid",
+                    "Fig. 6 style: every variant × every fit metric, mean ± SD (posterior for I, bootstrap for D_JS and W); "
+                    "red diamond: the paper's full-model value (Fig. 6)."))
     for var, table in sens_metrics.items():
         out.append(_img(F.sensitivity_boxplots(table, metrics.get(var)), f"sensitivity {var}",
                         f"Sensitivity of the {var} model: box plots of each metric's sampling distribution, whiskers 5th–95th percentile."))
