@@ -791,7 +791,7 @@ def config_show(
 
 # ----------------------------------------------------------------------------- experiments
 
-PROFILES = ("quick", "paper")
+PROFILES = ("quick", "paper-full", "paper")
 
 
 def _sweep_inputs(jobs: int | None, executor: str, scheduler: str | None, limit: int | None) -> None:
@@ -1008,7 +1008,7 @@ def validate_command(
 
 @app.command("reproduce")
 def reproduce_command(
-    profile: str = typer.Option("quick", help="quick (326 runs, a laptop) or paper (10 432 runs, a cluster)"),
+    profile: str = typer.Option("quick", help="quick (326 runs, a laptop), paper-full (the full model at the paper's repetitions, 1 472 runs) or paper (10 432 runs)"),
     jobs: Optional[int] = typer.Option(None, help="worker processes (default: the CPUs available)"),
     executor: str = typer.Option("local", help="local or dask"),
     scheduler: Optional[str] = typer.Option(None, help="Dask scheduler address (implies --executor dask)"),
@@ -1018,7 +1018,7 @@ def reproduce_command(
 ) -> None:
     """Run the profile's experiment spec (resumable), then write the report."""
     if profile not in PROFILES:
-        raise _fail(InputError("profile", f"unknown profile {profile!r}; choose quick or paper"))
+        raise _fail(InputError("profile", f"unknown profile {profile!r}; choose {', '.join(PROFILES)}"))
     if out is not None and out.is_dir():
         raise _fail(InputError("out", f"{out} is a folder; give a file name"))
     t0 = time.perf_counter()

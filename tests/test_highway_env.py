@@ -1,0 +1,246 @@
+"""highway-env integration (``aidm.integrations.highway_env``).
+
+The default tests use the tiny driver (tests/conftest.py shapes) on a highway-env road built
+to equal the front-to-rear road (two 3.65 m lanes), so they share the front-to-rear
+compilation with the other tests. A run in ``highway-v0`` itself compiles the driver for
+its 4 x 4 m road and is marked slow; so is the full-model brake comparison.
+"""
+
+from __future__ import annotations
+
+import math
+import subprocess
+import sys
+import warnings
+
+import numpy as np
+import pytest
+
+pytest.importorskip("highway_env")
+gymnasium = pytest.importorskip("gymnasium")
+
+from highway_env.road.lane import LineType, StraightLane  # noqa: E402
+from highway_env.road.road import Road, RoadNetwork  # noqa: E402
+
+from aidm import InputError  # noqa: E402
+from aidm.agent.presets import resolve  # noqa: E402
+from aidm.analysis.front_to_rear import brake_onset  # noqa: E402
+from aidm.integrations import highway_env as H  # noqa: E402
+from aidm.sim import run  # noqa: E402
+from aidm.world.scenario import front_to_rear  # noqa: E402
+
+TINY = {
+    "belief": {"n_particles": 8},
+    "planner": {"n_policies": 10, "iterations_extend": 2, "iterations_replan": 3},
+    "prediction": {"horizon": 8, "n_norm": 4, "norm_horizon": 4},
+}
+F2R_OVERRIDES = front_to_rear(15.0, 1.5).driver_overrides  # what the published preset applies in front-to-rear
+
+
+class PaperLead(H.BrakingVehicle):
+    LENGTH, WIDTH = 4.2, 1.72
+
+
+def paper_sized(name: str, overrides: dict | None):
+    """An AIDMVehicle of the paper's size (4.2 x 1.72 m) with the front-to-rear norms: its
+    driver then equals the one ``aidm simulate front-to-rear`` runs."""
+    over = {**(overrides or {}), **F2R_OVERRIDES}
+    return H.AIDMVehicle.configure(name, length=4.2, width=1.72, norms="own-lane", overrides=over)
+
+
+def paper_road(np_random=None) -> Road:
+    """Two 3.65 m lanes; in highway-env's frame (y to the right) the left lane is at y = -3.65."""
+    net = RoadNetwork()
+    for i, y in enumerate((0.0, -3.65)):
+        net.add_lane("a", "b", StraightLane([0.0, y], [5000.0, y], width=3.65, line_types=(LineType.STRIPED, LineType.STRIPED)))
+    return Road(network=net, np_random=np_random or np.random.default_rng(0))
+
+
+def brake_in_highway_env(cls, speed: float, gap: float, seed: int, seconds: float = 12.0, frequency: int = 15):
+    """A lead braking at -6 m/s^2 ahead of an AIDMVehicle on ``paper_road``, simulated by
+    highway-env's own road loop at ``frequency`` Hz. Returns (vehicle, lead)."""
+    road = paper_road()
+    ego = cls(road, [0.0, 0.0], 0.0, speed, seed=seed)
+    lead = PaperLead(road, [speed * gap + 4.2, 0.0], 0.0, speed)
+    road.vehicles += [ego, lead]
+    for _ in range(int(round(seconds * frequency))):
+        road.act()
+        road.step(1.0 / frequency)
+    return ego, lead
+
+
+def highway_brake_onset(ego, lead) -> float | None:
+    """Brake onset measured as ``aidm.analysis.front_to_rear.brake_onset`` measures it: the
+    lead's onset is the first driver step whose *recorded* (backward-looking) acceleration is
+    below -0.1 m/s^2, i.e. the end of its first braking step; then the first step at or after
+    it with a commanded acceleration <= -1 m/s^2."""
+    starts = [t for t, a in lead.accel_log if a < -0.1]
+    if not starts:
+        return None
+    onset = round(starts[0] + lead.PERIOD, 9)
+    hits = [e["t"] for e in ego.aidm_log if e["t"] >= onset - 1e-9 and e["accel"] <= -1.0]
+    return round(hits[0] - onset, 9) if hits else None
+
+
+# --------------------------------------------------------------------------- no compilation
+
+
+def test_imports_without_the_extra_say_which_extra_to_install():
+    for module, blocked in (("aidm.integrations.highway_env", "highway_env"), ("aidm.gym", "gymnasium")):
+        code = f"import sys; sys.modules[{blocked!r}] = None\ntry:\n    import {module}\nexcept ImportError as e:\n    print(e)\n"
+        out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+        assert "pip install -e '.[integrations]'" in out.stdout, out.stdout + out.stderr
+    # the core package does not need them
+    code = "import sys; sys.modules['gymnasium'] = None; sys.modules['highway_env'] = None\nimport aidm, aidm.sim, aidm.api\nprint('ok')"
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert out.stdout.strip() == "ok", out.stderr
+
+
+def test_road_description_of_highway_roads():
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        env = gymnasium.make("highway-v0")
+        env.reset(seed=0)
+    rd = H.road_description(env.unwrapped.road)
+    assert [(lane.centre_y, lane.direction) for lane in rd.road.lanes] == [(0.0, 1), (4.0, 1), (8.0, 1), (12.0, 1)]
+    assert (rd.road.lane_width, rd.road.edge_right_y, rd.road.edge_left_y) == (4.0, -2.0, 14.0)
+    assert rd.other_norms[0].kind == "regions"
+    # the paper's two-lane road, seen from highway-env's frame, is the front-to-rear road
+    f2r = front_to_rear(15.0, 1.5)
+    own = H.road_description(paper_road(), 1, 1.72, "own-lane", 0.0)
+    assert own.road == f2r.road and own.other_norms == f2r.other_norms
+    # two-way-v0: the strip with traffic both ways is the driver's oncoming lane
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        env = gymnasium.make("two-way-v0")
+        env.reset(seed=0)
+    two = H.road_description(env.unwrapped.road, 1)
+    assert [(lane.centre_y, lane.direction) for lane in two.road.lanes] == [(0.0, 1), (4.0, -1)]
+    with pytest.raises(InputError):
+        H.road_description(paper_road(), 1, norms="sideways")
+
+
+def test_frame_maps_highway_states_to_the_driver_frame():
+    road = paper_road()
+    frame = H._Frame.for_road(road, 1)
+    # highway-env: left lane at y = -3.65 (y to the right), heading +0.1 turns right
+    assert frame.xy([10.0, -3.65]) == (10.0, pytest.approx(3.65))
+    assert frame.heading(0.1) == pytest.approx(-0.1)
+    back = H._Frame.for_road(road, -1)
+    assert back.xy([10.0, -3.65]) == (-10.0, pytest.approx(0.0))
+    assert back.heading(math.pi) == pytest.approx(0.0)
+
+
+def test_configure_checks_and_registers_by_path():
+    cls = H.AIDMVehicle.configure("CheckedAIDM", overrides={"belief.n_particles": 8})
+    assert cls.path == "aidm.integrations.highway_env.CheckedAIDM"
+    from highway_env.utils import class_from_path
+
+    assert class_from_path(cls.path) is cls
+    assert cls.driver_kwargs()["overrides"]["vehicle"]["length"] == 5.0
+    with pytest.raises(InputError) as e:
+        H.AIDMVehicle.configure("BadAIDM", overrides={"belief": {"n_particles": 0}})
+    assert "\n" not in str(e.value) and e.value.field.startswith("belief.n_particles")
+    with pytest.raises(InputError):
+        H.AIDMVehicle.configure("AIDMVehicle")  # an existing name of the module
+    with pytest.raises(InputError):
+        H.AIDMVehicle.configure("X2", seed=3)
+
+
+# --------------------------------------------------------------------------- tiny driver
+
+
+@pytest.mark.timeout(900)
+def test_brake_response_matches_aidm_simulate_tiny():
+    cls = paper_sized("PaperTinyAIDM", TINY)
+    speed, gap, seed = 15.0, 1.5, 4
+    ego, lead = brake_in_highway_env(cls, speed, gap, seed)
+    sc = front_to_rear(speed, gap)
+    params = resolve("published", "full", TINY, sc.driver_overrides)
+    assert ego.driver.params == params  # the same driver as aidm simulate's
+    assert ego.driver.road.road == sc.road and ego.driver.road.other_norms == sc.other_norms
+    trace = run(sc, params, seed)
+    ref = brake_onset(trace)
+    got = highway_brake_onset(ego, lead)
+    assert ref is not None and got is not None
+    assert abs(got - ref) <= 0.2 + 1e-9, (got, ref)
+    # it held each command for 0.2 s: 60 calls in 12 s, on the 0.2 s grid
+    assert len(ego.aidm_log) == 60 and ego.aidm_log[5]["t"] == pytest.approx(1.0)
+    assert all(e["target"] == id(lead) for e in ego.aidm_log)
+    assert ego.explain().step == 59
+    assert lead.speed == 0.0 and ego.speed >= 0.0
+
+
+@pytest.mark.timeout(900)
+def test_attention_switches_to_a_cut_in_and_to_the_phantom():
+    cls = paper_sized("PaperTinyAIDM2", TINY)
+    road = paper_road()
+    ego = cls(road, [0.0, 0.0], 0.0, 15.0, seed=1)
+    # a slower car in the left lane (highway-env y = -3.65) steering into the ego's lane
+    cutter = H.BrakingVehicle(road, [30.0, -3.65], 0.0, 12.0, brake_start=1e9)
+    road.vehicles += [ego, cutter]
+    ego.act()
+    assert ego.attended is None  # nobody ahead in its lane: the phantom
+    cutter.heading = 0.12  # turning right, toward the ego's lane, at 12 m/s
+    for _ in range(3):
+        ego.step(1 / 15)
+    ego.act()
+    assert ego.attended is cutter
+    ex = ego.explain()
+    assert ex.belief_other.y == pytest.approx(3.65, abs=0.5)  # driver frame: the left lane
+    assert ex.belief_other.heading == pytest.approx(-0.12, abs=0.05)
+    assert ego.aidm_log[-1]["target"] == id(cutter) and ego.aidm_log[0]["target"] is None
+
+
+@pytest.mark.timeout(900)
+def test_unsupported_lane_raises_one_line():
+    from highway_env.road.lane import CircularLane
+
+    cls = paper_sized("PaperTinyAIDM3", TINY)
+    net = RoadNetwork()
+    net.add_lane("a", "b", CircularLane([0.0, 0.0], 50.0, 0.0, math.pi / 2))
+    road = Road(network=net, np_random=np.random.default_rng(0))
+    v = cls(road, [50.0, 0.0], math.pi / 2, 10.0, seed=0)
+    road.vehicles.append(v)
+    with pytest.raises(H.UnsupportedRoadError) as e:
+        v.act()
+    assert "straight roads" in str(e.value) and "\n" not in str(e.value)
+
+
+# --------------------------------------------------------------------------- slow
+
+
+@pytest.mark.slow
+@pytest.mark.timeout(1800)
+def test_highway_v0_with_aidm_traffic_runs():
+    """highway-v0, default traffic (50 vehicles) all of them AIDMVehicles (tiny driver), 40
+    policy steps (or until the controlled vehicle crashes)."""
+    cls = H.AIDMVehicle.configure("TinyTraffic", overrides=TINY)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        env = gymnasium.make("highway-v0", config={"other_vehicles_type": cls.path})
+        env.reset(seed=0)
+    aidm_vehicles = [v for v in env.unwrapped.road.vehicles if isinstance(v, H.AIDMVehicle)]
+    assert len(aidm_vehicles) == 50
+    for _ in range(40):
+        _, _, terminated, truncated, _ = env.step(1)
+        if terminated or truncated:
+            break
+    assert all(len(v.aidm_log) > 0 for v in aidm_vehicles)
+
+
+@pytest.mark.slow
+@pytest.mark.timeout(3600)
+@pytest.mark.parametrize("speed, gap", [(15.0, 1.5), (20.0, 1.0), (10.0, 2.5)])
+def test_brake_response_matches_aidm_simulate_published(speed, gap):
+    """The published full model: brake onset in highway-env within 0.2 s of aidm simulate."""
+    from aidm.seeding import run_seed
+
+    cls = paper_sized(f"PaperAIDM_{int(speed)}_{int(gap * 10)}", None)
+    sc = front_to_rear(speed, gap)
+    seed = run_seed(sc.name, sc.condition, "full", 0)
+    ego, lead = brake_in_highway_env(cls, speed, gap, seed)
+    ref = brake_onset(run(sc, resolve("published", "full", None, sc.driver_overrides), seed))
+    got = highway_brake_onset(ego, lead)
+    assert ref is not None and got is not None
+    assert abs(got - ref) <= 0.2 + 1e-9, (got, ref)
