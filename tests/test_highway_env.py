@@ -44,7 +44,9 @@ class PaperLead(H.BrakingVehicle):
 def paper_sized(name: str, overrides: dict | None):
     """An AIDMVehicle of the paper's size (4.2 x 1.72 m) with the front-to-rear norms: its
     driver then equals the one ``aidm simulate front-to-rear`` runs."""
-    over = {**(overrides or {}), **F2R_OVERRIDES}
+    from aidm.agent.presets import deep_merge
+
+    over = deep_merge(overrides or {}, F2R_OVERRIDES)
     return H.AIDMVehicle.configure(name, length=4.2, width=1.72, norms="own-lane", overrides=over)
 
 
@@ -164,32 +166,65 @@ def test_brake_response_matches_aidm_simulate_tiny():
     got = highway_brake_onset(ego, lead)
     assert ref is not None and got is not None
     assert abs(got - ref) <= 0.2 + 1e-9, (got, ref)
-    # it held each command for 0.2 s: 60 calls in 12 s, on the 0.2 s grid
-    assert len(ego.aidm_log) == 60 and ego.aidm_log[5]["t"] == pytest.approx(1.0)
-    assert all(e["target"] == id(lead) for e in ego.aidm_log)
-    assert ego.explain().step == 59
+    # it held each command for 0.2 s: one call per 0.2 s (60 in 12 s unless it crashed: the
+    # tiny driver may run into the lead, and a crashed highway-env vehicle is not driven)
+    log = ego.aidm_log
+    assert len(log) == 60 or ego.crashed
+    np.testing.assert_allclose([e["t"] for e in log], 0.2 * np.arange(len(log)), atol=1e-9)
+    assert all(e["target"] == id(lead) for e in log)
+    assert ego.explain().step == len(log) - 1
     assert lead.speed == 0.0 and ego.speed >= 0.0
 
 
+def test_attention_nearest_ahead_in_lane_or_cutting_in():
+    road = paper_road()
+    ego = H.AIDMVehicle(road, [0.0, 0.0], 0.0, 15.0, seed=0)
+    frame = H._Frame.for_road(road, 1)
+    rd = H.road_description(road, 1)
+    from aidm import VehicleState
+
+    me = VehicleState(x=0.0, y=0.0, heading=0.0, speed=15.0)
+    behind = H.BrakingVehicle(road, [-20.0, 0.0], 0.0, 15.0)
+    beside = H.BrakingVehicle(road, [10.0, -3.65], 0.0, 15.0)  # left lane, driving straight
+    far = H.BrakingVehicle(road, [80.0, 0.0], 0.0, 15.0)
+    road.vehicles += [ego, behind, beside, far]
+    assert H.attended_vehicle(ego, me, frame, rd) is far
+    near = H.BrakingVehicle(road, [40.0, 0.0], 0.0, 15.0)
+    road.vehicles.append(near)
+    assert H.attended_vehicle(ego, me, frame, rd) is near
+    beside.heading = 0.12  # highway-env: turning right, into the ego's lane, 1.4 m/s laterally
+    assert H.attended_vehicle(ego, me, frame, rd) is beside
+    beside.heading = -0.12  # turning away
+    assert H.attended_vehicle(ego, me, frame, rd) is near
+    road.vehicles[:] = [ego, behind]
+    assert H.attended_vehicle(ego, me, frame, rd) is None
+
+
 @pytest.mark.timeout(900)
-def test_attention_switches_to_a_cut_in_and_to_the_phantom():
+def test_attention_switches_from_the_phantom_to_a_vehicle():
     cls = paper_sized("PaperTinyAIDM2", TINY)
     road = paper_road()
     ego = cls(road, [0.0, 0.0], 0.0, 15.0, seed=1)
-    # a slower car in the left lane (highway-env y = -3.65) steering into the ego's lane
-    cutter = H.BrakingVehicle(road, [30.0, -3.65], 0.0, 12.0, brake_start=1e9)
-    road.vehicles += [ego, cutter]
+    road.vehicles.append(ego)
     ego.act()
-    assert ego.attended is None  # nobody ahead in its lane: the phantom
-    cutter.heading = 0.12  # turning right, toward the ego's lane, at 12 m/s
+    assert ego.attended is None  # nobody ahead: the phantom, 200 m ahead at its speed
+    assert ego.explain().belief_other.x == pytest.approx(H.PHANTOM_DISTANCE, abs=1.0)
+    for _ in range(2):
+        ego.step(1 / 15)
+        ego.act()
+    assert len(ego.aidm_log) == 1  # held: the next call is due at 0.2 s
+    ego.step(1 / 15)
+    ego.act()
+    assert len(ego.aidm_log) == 2 and ego.aidm_log[1]["t"] == pytest.approx(0.2)
+    lead = H.BrakingVehicle(road, [40.0, 0.0], 0.0, 12.0, brake_start=1e9)
+    road.vehicles.append(lead)
     for _ in range(3):
         ego.step(1 / 15)
-    ego.act()
-    assert ego.attended is cutter
-    ex = ego.explain()
-    assert ex.belief_other.y == pytest.approx(3.65, abs=0.5)  # driver frame: the left lane
-    assert ex.belief_other.heading == pytest.approx(-0.12, abs=0.05)
-    assert ego.aidm_log[-1]["target"] == id(cutter) and ego.aidm_log[0]["target"] is None
+        ego.act()
+    assert ego.attended is lead and len(ego.aidm_log) == 3
+    assert ego.explain().belief_other.x == pytest.approx(40.0, abs=1.0)
+    assert ego.explain().belief_other.speed == pytest.approx(12.0, abs=1.0)
+    assert ego.aidm_log[-1]["target"] == id(lead) and ego.aidm_log[0]["target"] is None
 
 
 @pytest.mark.timeout(900)

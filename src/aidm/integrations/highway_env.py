@@ -1,0 +1,424 @@
+"""highway-env integration: ``AIDMVehicle``, a highway-env vehicle driven by an
+``aidm.HumanDriver``.
+
+Use it as highway-env's own traffic class::
+
+    env = gymnasium.make("highway-v0", config={"other_vehicles_type": "aidm.integrations.highway_env.AIDMVehicle"})
+
+or put a few into a scene (``replace_vehicles(env, 3)`` after ``env.reset()``), or place one
+yourself (``AIDMVehicle(road, position, heading, speed)``, appended to ``road.vehicles``).
+``AIDMVehicle.configure(name, preset=, variant=, config=, overrides=, norms=)`` makes a
+subclass with another driver, importable by the path it returns (for ``other_vehicles_type``).
+
+What it does, per highway-env simulation step (``act()`` then ``step(dt)``):
+
+- every ``PERIOD`` = 0.2 s of simulated time (highway-env's steps are usually shorter:
+  1/15 s in ``highway-v0``, 0.2 s in ``highway-fast-v0``) it calls its driver with the true
+  states of itself and of the one other vehicle it attends to, and holds the command
+  (acceleration, steering rate) in between;
+- it integrates the steering rate into highway-env's steering angle (``action["steering"]``,
+  the front-wheel angle of highway-env's kinematic bicycle), limited to the driver's
+  ``vehicle.w_max`` and ``vehicle.delta_max``, and applies the acceleration (limited to
+  ``vehicle.a_max``, no reversing).
+
+Attention (the model attends to ONE other vehicle): the nearest vehicle ahead (centre
+ahead, within ``ATTENTION_RANGE``) whose centre is in the AIDMVehicle's current lane, or
+whose lateral motion brings its centre into that lane within ``CONFLICT_HORIZON`` while
+still ahead (a cut-in). With no such vehicle it attends to a phantom vehicle
+``PHANTOM_DISTANCE`` ahead in its lane at its own speed (no conflict). When the attended
+vehicle changes, the driver's belief about the other vehicle is rebuilt from its first look
+at the new one (``HumanDriver.attend``). Vehicles behind, beside or in other lanes without
+a cut-in are not perceived at all.
+
+Frames: highway-env's x runs along the road and its y to the right of the +x direction (y
+down on screen; lane 0 is the leftmost); the driver's frame has y to the left, with its
+rightmost lane centred on y = 0 (aidm's convention). A vehicle driving toward +x sees
+(x, y_r - y) (y_r: highway-env's y of the rightmost lane), headings and steering angles
+negated; one driving toward -x (two-way roads) sees (-x, y - y_r'), headings turned by pi. The road description is built from highway-env's straight
+lanes along x (``StraightLane``: centre lines, width, driving direction), between the
+outermost lane edges; the other vehicles' norms are "keep to some lane"
+(``aidm.api.any_lane_norm``; ``norms="own-lane"``: keep the attended vehicle's current
+lane, which recompiles the driver for every new lane).
+
+Geometry: the driver's vehicle model takes the class's ``LENGTH`` and ``WIDTH`` (highway-env's
+5 x 2 m by default; wheelbase split lf = lr = LENGTH / 2 as in highway-env's bicycle), and
+it assumes the other vehicle has the same size.
+
+Roads: straight roads along x (``highway-v0``, ``highway-fast-v0``, and the straight parts of
+others) work. On a vehicle whose lane is not a straight lane along x (``roundabout-v0``,
+``intersection-v0``, ``racetrack-v0``, the merging lane of ``merge-v0``, ...) ``act`` raises
+``UnsupportedRoadError``: the driver's road model is a straight multi-lane road.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any, Mapping
+
+import numpy as np
+
+try:
+    import highway_env  # noqa: F401
+    from highway_env.road.lane import StraightLane
+    from highway_env.vehicle.kinematics import Vehicle
+except ImportError as e:  # pragma: no cover - exercised only without the extra
+    raise ImportError("aidm.integrations.highway_env needs highway-env, an optional dependency: pip install -e '.[integrations]'") from e
+
+from aidm.agent.presets import deep_merge
+from aidm.api import HumanDriver, InputError, RoadDescription, VehicleState, any_lane_norm
+from aidm.world.norms import LaneNorm
+from aidm.world.road import Lane, StraightRoad
+
+__all__ = ["AIDMVehicle", "BrakingVehicle", "UnsupportedRoadError", "attended_vehicle", "replace_vehicles", "road_description"]
+
+ATTENTION_RANGE = 200.0
+"""m: vehicles whose centre is further ahead than this are not attended to."""
+CONFLICT_HORIZON = 3.0
+"""s: a vehicle whose centre enters the AIDMVehicle's lane within this time (constant lateral
+speed) while still ahead is on a conflicting path (a cut-in)."""
+PHANTOM_DISTANCE = 200.0
+"""m: with no vehicle to attend to, the driver sees a phantom vehicle this far ahead."""
+_ALIGNED = 1e-6
+
+
+class UnsupportedRoadError(InputError):
+    """The AIDMVehicle is on a lane the driver's road model cannot describe."""
+
+
+def _wrap(a: float) -> float:
+    return (a + math.pi) % (2 * math.pi) - math.pi
+
+
+def _x_aligned(lane: Any) -> bool:
+    """A straight lane along x (a StraightLane whose geometry is StraightLane's own: the
+    SineLane subclass is not straight)."""
+    return (isinstance(lane, StraightLane) and type(lane).position is StraightLane.position
+            and abs(math.sin(float(lane.heading))) < _ALIGNED)
+
+
+class _Frame:
+    """highway-env -> driver frame for a vehicle driving toward ``sign`` x (module doc): x' =
+    sign x, y' = y_ref - sign y with ``y_ref`` chosen so that the rightmost lane (as seen
+    driving toward sign x) is centred on y' = 0, as in aidm's scenarios."""
+
+    def __init__(self, sign: int, y_ref: float = 0.0):
+        self.sign, self.y_ref = sign, y_ref
+
+    @classmethod
+    def for_road(cls, road: Any, sign: int) -> "_Frame":
+        ys = [float(lane.start[1]) for lane in road.network.lanes_list() if _x_aligned(lane)]
+        return cls(sign, max(sign * y for y in ys) if ys else 0.0)
+
+    def xy(self, position) -> tuple[float, float]:
+        return self.sign * float(position[0]), self.y_ref - self.sign * float(position[1])
+
+    def heading(self, heading: float) -> float:
+        return _wrap(-float(heading) + (0.0 if self.sign > 0 else math.pi))
+
+
+def road_description(road: Any, sign: int = 1, vehicle_width: float = Vehicle.WIDTH, norms: str = "any-lane",
+                     other_lane_y: float | None = None) -> RoadDescription:
+    """The driver's ``RoadDescription`` of a highway-env road, for a vehicle driving toward
+    ``sign`` x: the straight lanes along x (centre lines and directions in the driver's
+    frame, the rightmost lane on y = 0; one lane width), between the outermost lane edges.
+    ``norms``: ``"any-lane"`` (keep to some lane) or ``"own-lane"`` (keep the lane whose
+    centre is nearest ``other_lane_y``, driver frame [m])."""
+    frame = _Frame.for_road(road, sign)
+    lanes: dict[float, tuple[int, float]] = {}
+    for lane in road.network.lanes_list():
+        if not _x_aligned(lane):
+            continue
+        centre = frame.xy(lane.start)[1]
+        direction = sign * (1 if math.cos(float(lane.heading)) > 0 else -1)
+        key = round(centre, 6)
+        if key in lanes and lanes[key][0] != direction:
+            direction = -1  # traffic both ways on one strip (two-way-v0's passing lane): oncoming to the driver
+        lanes[key] = (direction, float(lane.width))
+    if not lanes:
+        raise UnsupportedRoadError("road", "the highway-env road has no straight lane along x")
+    widths = sorted({w for _, w in lanes.values()})
+    if widths[-1] - widths[0] > 1e-9:
+        raise UnsupportedRoadError("road", f"the straight lanes have different widths ({', '.join(f'{w:g}' for w in widths)} m); the driver's road has one")
+    w = widths[0]
+    centres = sorted(lanes)
+    try:
+        straight = StraightRoad(lane_width=w, lanes=tuple(Lane(centre_y=c, direction=lanes[c][0]) for c in centres),
+                                edge_right_y=centres[0] - w / 2, edge_left_y=centres[-1] + w / 2)
+    except ValueError as e:
+        raise UnsupportedRoadError("road", f"the straight lanes along x do not form one road: {'; '.join(str(e).splitlines()[1:2]).strip()}") from None
+    d = float(vehicle_width)
+    if norms == "any-lane":
+        norm = any_lane_norm(straight, d)
+    elif norms == "own-lane":
+        y = 0.0 if other_lane_y is None else float(other_lane_y)
+        c = min(centres, key=lambda c: abs(c - y))
+        norm = LaneNorm(centre_y=c, normal_half_width=(w - d) / 2, marginal_width=0.2 * d)
+    else:
+        raise InputError("norms", f"must be 'any-lane' or 'own-lane', got {norms!r}")
+    return RoadDescription(road=straight, other_norms=(norm,))
+
+
+def attended_vehicle(ego: Any, ego_state: VehicleState, frame: Any, road: RoadDescription, current: Any = None) -> Any:
+    """The vehicle of ``ego.road`` that ``ego`` attends to, or None (module doc): the nearest
+    one ahead in its lane or cutting into it. ``ego_state`` is ``ego``'s state in the driver
+    frame ``frame``."""
+    lanes = np.array([lane.centre_y for lane in road.road.lanes])
+    w = road.road.lane_width
+    lane_y = float(lanes[np.argmin(np.abs(lanes - ego_state.y))])
+    best, best_dx = None, math.inf
+    for v in ego.road.vehicles:
+        if v is ego:
+            continue
+        x, y = frame.xy(v.position)
+        dx = x - ego_state.x
+        if not 0.0 < dx < ATTENTION_RANGE or dx >= best_dx:
+            continue
+        lat = y - lane_y
+        hit = abs(lat) < w / 2
+        if not hit:
+            th = frame.heading(v.heading)
+            vy = float(v.speed) * math.sin(th)
+            if vy * lat < 0:
+                t_in = (abs(lat) - w / 2) / abs(vy)
+                closing = float(v.speed) * math.cos(th) - ego_state.speed
+                hit = t_in <= CONFLICT_HORIZON and dx + closing * t_in > 0
+        if not hit and v is current:
+            hit = abs(lat) < w / 2 + Vehicle.WIDTH / 2  # hold on to it while it is still partly in the lane
+        if hit:
+            best, best_dx = v, dx
+    return best
+
+
+class AIDMVehicle(Vehicle):
+    """A highway-env vehicle driven by an ``aidm.HumanDriver`` (module doc).
+
+    Class attributes (override them in a subclass, or use ``configure``):
+      DRIVER: keyword arguments of ``HumanDriver`` (``preset``, ``variant``, ``config``,
+        ``overrides``; the vehicle geometry overrides come first, yours win).
+      NORMS: ``"any-lane"`` (default) or ``"own-lane"``.
+      PERIOD: the driver's step [s] (0.2).
+
+    Extra constructor arguments of highway-env's other vehicle classes (``target_lane_index``,
+    ``target_speed``, ``route``, ``enable_lane_change``, ``timer``) are accepted and ignored.
+    ``seed``: the driver's seed (default: drawn from ``road.np_random``).
+
+    After each driver call ``explain()`` is the driver's ``aidm.Explanation``; ``attended``
+    is the vehicle it attends to (None: the phantom); ``aidm_log`` lists one dict per call
+    (``t`` [s], ``accel`` [m/s^2], ``steer_rate`` [rad/s], ``target``, ``replanned``).
+    """
+
+    DRIVER: Mapping[str, Any] = {}
+    NORMS = "any-lane"
+    PERIOD = 0.2
+    path = "aidm.integrations.highway_env.AIDMVehicle"
+
+    def __init__(self, road, position, heading: float = 0.0, speed: float = 0.0, *args: Any, seed: int | None = None,
+                 driver: HumanDriver | None = None, **kwargs: Any):
+        super().__init__(road, position, heading, speed)
+        self.target_lane_index = kwargs.get("target_lane_index", self.lane_index)
+        self.target_speed = kwargs.get("target_speed", speed)
+        self.route = kwargs.get("route")
+        if driver is None:
+            if seed is None:
+                rng = getattr(road, "np_random", None) or np.random.default_rng()
+                seed = int(rng.integers(0, 2**63 - 1)) if hasattr(rng, "integers") else int(rng.randint(0, 2**31 - 1))
+            driver = HumanDriver(**self.driver_kwargs(), seed=seed, dt=self.PERIOD)
+        self.driver = driver
+        self.attended: Any = None
+        self.aidm_log: list[dict[str, Any]] = []
+        self._clock = 0.0
+        self._next_call = 0.0
+        self._command = (0.0, 0.0)
+        self._delta = 0.0  # highway-env steering angle [rad]
+        self._frame: _Frame | None = None
+        self._base: RoadDescription | None = None
+        self._roads: dict[float, RoadDescription] = {}
+        self._started = False
+        self._prev: dict[str, Any] = {}
+
+    # --- configuration -----------------------------------------------------------------
+
+    @classmethod
+    def driver_kwargs(cls) -> dict[str, Any]:
+        geometry = {"vehicle": {"length": float(cls.LENGTH), "width": float(cls.WIDTH), "lf": cls.LENGTH / 2, "lr": cls.LENGTH / 2}}
+        kw = dict(cls.DRIVER)
+        from aidm.api import _nest
+
+        kw["overrides"] = deep_merge(geometry, _nest(kw.get("overrides") or {}))
+        return kw
+
+    @classmethod
+    def configure(cls, name: str, *, norms: str | None = None, length: float | None = None, width: float | None = None,
+                  **driver: Any) -> type:
+        """A subclass with another driver (``driver``: ``HumanDriver`` keyword arguments),
+        norms or body size, registered in this module under ``name`` so that highway-env
+        finds it by the path in its ``path`` attribute (``other_vehicles_type``)."""
+        if not name.isidentifier() or name in globals() and not getattr(globals()[name], "_configured", False):
+            raise InputError("name", f"must be a new Python identifier, got {name!r}")
+        unknown = set(driver) - {"preset", "variant", "config", "overrides"}
+        if unknown:
+            raise InputError(sorted(unknown)[0], "unknown driver argument; allowed: preset, variant, config, overrides")
+        attrs: dict[str, Any] = {"DRIVER": {**cls.DRIVER, **driver}, "_configured": True, "path": f"{__name__}.{name}", "__module__": __name__}
+        if norms is not None:
+            attrs["NORMS"] = norms
+        if length is not None:
+            attrs["LENGTH"] = float(length)
+        if width is not None:
+            attrs["WIDTH"] = float(width)
+        new = type(name, (cls,), attrs)
+        HumanDriver(**new.driver_kwargs())  # check the configuration now
+        globals()[name] = new
+        return new
+
+    def randomize_behavior(self) -> None:
+        """highway-env calls this on its traffic; the driver's parameters are not randomised."""
+
+    def plan_route_to(self, destination: str) -> "AIDMVehicle":
+        """Accepted for highway-env's other vehicle classes' interface (the driver has no route)."""
+        self.route = destination
+        return self
+
+    # --- highway-env's interface ---------------------------------------------------------
+
+    def act(self, action: Any = None) -> None:
+        """Call the driver when its next 0.2 s step is due (``action`` is ignored: the driver
+        decides)."""
+        if self.crashed or self._clock + 1e-9 < self._next_call:
+            return
+        self._decide()
+        self._next_call += self.PERIOD
+
+    def step(self, dt: float) -> None:
+        vp = self.driver.params.vehicle
+        accel, rate = self._command
+        d0 = self._delta
+        d1 = float(np.clip(d0 - np.clip(rate, -vp.w_max, vp.w_max) * dt, -vp.delta_max, vp.delta_max))
+        a = float(np.clip(accel, -vp.a_max, vp.a_max))
+        a = max(a, -float(self.speed) / dt)
+        self.action = {"acceleration": a, "steering": 0.5 * (d0 + d1)}  # the angle ramps over the step
+        super().step(dt)
+        self._delta = d1
+        self.action["steering"] = d1
+        if self.speed < 0:
+            self.speed = 0.0
+        self._clock += dt
+
+    def explain(self):
+        """The driver's ``aidm.Explanation`` of its last call."""
+        return self.driver.explain()
+
+    # --- internals ---------------------------------------------------------------------
+
+    def _road_for(self, other_y: float | None) -> RoadDescription:
+        """The road description for an attended vehicle at lateral position ``other_y``
+        (driver frame): one for "any-lane" norms, one per lane for "own-lane"."""
+        if self._base is None:
+            self._base = road_description(self.road, self._frame.sign, self.WIDTH, "any-lane")
+        if self.NORMS == "any-lane" or other_y is None:
+            return self._base
+        centre = min((lane.centre_y for lane in self._base.road.lanes), key=lambda c: abs(c - other_y))
+        if centre not in self._roads:
+            self._roads[centre] = road_description(self.road, self._frame.sign, self.WIDTH, self.NORMS, centre)
+        return self._roads[centre]
+
+    def _state(self, v: Any, name: str) -> VehicleState:
+        """``v``'s state in this vehicle's driver frame; heading unwrapped against the last
+        one seen for the same vehicle; the other's steering rate from its steering angle."""
+        frame, vp = self._frame, self.driver.params.vehicle
+        x, y = frame.xy(v.position)
+        th = frame.heading(v.heading)
+        prev = self._prev.get(name)
+        same = prev is not None and prev["vehicle"] is v
+        if same:
+            th = prev["heading"] + _wrap(th - prev["heading"])
+            if abs(th) > 2 * math.pi:
+                th = _wrap(th)
+        if v is self:
+            delta, accel, rate = -self._delta, 0.0, 0.0
+        else:
+            act = getattr(v, "action", None) or {}
+            delta = float(np.clip(-float(act.get("steering", 0.0)), -1.5, 1.5))
+            accel = float(np.clip(float(act.get("acceleration", 0.0)), -vp.a_max, vp.a_max))
+            dt = self._clock - prev["t"] if same else 0.0
+            rate = float(np.clip((delta - prev["delta"]) / dt, -vp.w_max, vp.w_max)) if same and dt > 0 else 0.0
+        speed = min(max(float(v.speed), 0.0), vp.v_max)
+        self._prev[name] = {"vehicle": v, "heading": th, "delta": delta, "t": self._clock}
+        return VehicleState(x=x, y=y, heading=th, speed=speed, steering_angle=delta, accel=accel, steer_rate=rate)
+
+    def _decide(self) -> None:
+        lane = self.lane
+        if not _x_aligned(lane):
+            raise UnsupportedRoadError(
+                "road", f"AIDMVehicle drives straight roads along x only (highway-v0, highway-fast-v0); its lane {self.lane_index} "
+                        f"is a {type(lane).__name__} at heading {float(getattr(lane, 'heading', float('nan'))):.3g} rad")
+        if self._frame is None:
+            self._frame = _Frame.for_road(self.road, 1 if math.cos(float(lane.heading)) > 0 else -1)
+        ego = self._state(self, "ego")
+        base = self._road_for(None)
+        target = attended_vehicle(self, ego, self._frame, base, self.attended)
+        if target is None:
+            lanes = np.array([ln.centre_y for ln in base.road.lanes])
+            lane_y = float(lanes[np.argmin(np.abs(lanes - ego.y))])
+            other = VehicleState(x=ego.x + PHANTOM_DISTANCE, y=lane_y, heading=0.0, speed=ego.speed)
+            self._prev.pop("other", None)
+        else:
+            other = self._state(target, "other")
+        road = self._road_for(other.y)
+        if not self._started:
+            self.driver.reset(road, ego, other)
+            self._started = True
+        elif target is not self.attended or road is not self.driver.road:
+            self.driver.attend(other, road=road if road is not self.driver.road else None)
+        self.attended = target
+        a = self.driver.act(ego, other)
+        self._command = (a.accel, a.steer_rate)
+        self.aidm_log.append({"t": round(self._clock, 9), "accel": a.accel, "steer_rate": a.steer_rate,
+                              "target": None if target is None else id(target), "replanned": self.driver.explain().replanned})
+
+
+class BrakingVehicle(Vehicle):
+    """A highway-env vehicle that drives straight and then brakes like ``aidm``'s
+    front-to-rear lead (``aidm.world.scripts.BrakingScript``): from ``brake_start`` [s] its
+    deceleration ramps by ``jerk`` [m/s^3] per ``PERIOD`` step to ``decel`` [m/s^2] and holds
+    to a standstill (zero-order hold per 0.2 s step, as the aidm world applies it).
+    ``accel_log`` lists (t [s], acceleration over [t, t + 0.2 s] [m/s^2]) per step."""
+
+    PERIOD = 0.2
+
+    def __init__(self, road, position, heading: float = 0.0, speed: float = 0.0, *args: Any, brake_start: float = 0.6,
+                 jerk: float = -10.0, decel: float = -6.0, **kwargs: Any):
+        super().__init__(road, position, heading, speed)
+        self.brake_start, self.jerk, self.decel = float(brake_start), float(jerk), float(decel)
+        self._clock, self._next, self._cmd = 0.0, 0.0, 0.0
+        self.accel_log: list[tuple[float, float]] = []
+
+    def act(self, action: Any = None) -> None:
+        if self._clock + 1e-9 >= self._next:
+            if self._next >= self.brake_start - 1e-9:
+                self._cmd = max(self._cmd + self.jerk * self.PERIOD, self.decel)
+            self.accel_log.append((round(self._next, 9), self._cmd if self.speed > 0 else 0.0))
+            self._next += self.PERIOD
+        self.action = {"acceleration": self._cmd, "steering": 0.0}
+
+    def step(self, dt: float) -> None:
+        self.action["acceleration"] = max(self.action["acceleration"], -float(self.speed) / dt)
+        super().step(dt)
+        if self.speed < 0:
+            self.speed = 0.0
+        self._clock += dt
+
+
+def replace_vehicles(env: Any, n: int, cls: type = AIDMVehicle) -> list[AIDMVehicle]:
+    """Replace the ``n`` other vehicles nearest to the environment's controlled vehicle by
+    ``cls`` vehicles at the same position, heading and speed (call after ``env.reset()``).
+    Returns the new vehicles."""
+    base = getattr(env, "unwrapped", env)
+    road, ego = base.road, base.vehicle
+    others = [v for v in road.vehicles if v is not ego and v not in getattr(base, "controlled_vehicles", [])]
+    others.sort(key=lambda v: float(np.linalg.norm(v.position - ego.position)))
+    new = []
+    for v in others[: int(n)]:
+        w = cls.create_from(v)
+        road.vehicles[road.vehicles.index(v)] = w
+        new.append(w)
+    return new
