@@ -36,7 +36,7 @@ from __future__ import annotations
 import math
 import numbers
 import time
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Literal, Mapping, NamedTuple, Sequence
 
@@ -82,6 +82,10 @@ def _one_line(err: ValidationError) -> str:
 
 def _number(field: str, value: Any, unit: str) -> float:
     """A finite real number (int, float, NumPy scalar or 0-d array; not a bool)."""
+    if type(value) is float or type(value) is np.float64:  # the common case, fast
+        if value - value == 0.0:  # finite (nan - nan and inf - inf are nan)
+            return float(value)
+        raise InputError(field, f"must be finite [{unit}], got {value}")
     if isinstance(value, np.ndarray) and value.ndim == 0 and value.dtype.kind in "fiu":
         value = value.item()
     if isinstance(value, bool) or not isinstance(value, numbers.Real):
@@ -126,10 +130,8 @@ class VehicleState:
     _UNITS = {"x": "m", "y": "m", "heading": "rad", "speed": "m/s", "steering_angle": "rad", "accel": "m/s^2", "steer_rate": "rad/s"}
 
     def __post_init__(self) -> None:
-        for f in fields(self):
-            where = f"VehicleState.{f.name}"
-            v = _number(where, getattr(self, f.name), self._UNITS[f.name])
-            object.__setattr__(self, f.name, v)
+        for name, unit in self._UNITS.items():
+            object.__setattr__(self, name, _number(f"VehicleState.{name}", getattr(self, name), unit))
         if self.speed < 0:
             raise InputError("VehicleState.speed", f"must be >= 0 m/s (no reversing), got {self.speed:g}")
         if self.speed > MAX_PLAUSIBLE_SPEED:
@@ -324,8 +326,8 @@ class Explanation:
       threshold: the evidence at which it re-plans (``accumulator.threshold``).
       replanned: whether it re-planned on this step (evidence >= threshold, or no evidence
         accumulation), else it extended its previous plan.
-      belief_ego, belief_other: belief means as states (other with accel, steer_rate).
-      belief_mean, belief_sd: (12,) mean and sd over the particles.
+      belief_mean, belief_sd: (12,) mean and sd over the particles (``belief_ego`` and
+        ``belief_other``: the means as states, the other's with accel and steer_rate).
       particles: (N, 12) belief particles after the update.
       predicted_other_xy: (H, N, 2) predicted centre positions of the other vehicle [m]
         (norm-conditioned prediction, one trajectory per particle).
@@ -346,8 +348,6 @@ class Explanation:
     evidence: float
     threshold: float
     replanned: bool
-    belief_ego: VehicleState | None
-    belief_other: VehicleState | None
     belief_mean: np.ndarray
     belief_sd: np.ndarray
     particles: np.ndarray
@@ -358,6 +358,16 @@ class Explanation:
     components_reference: dict[str, float]
     wall_s: float
     info: Any
+
+    @property
+    def belief_ego(self) -> VehicleState | None:
+        """The belief mean of the driver's own state (None if it is not a valid state)."""
+        return _belief_state(self.belief_mean[:5], False)
+
+    @property
+    def belief_other(self) -> VehicleState | None:
+        """The belief mean of the other vehicle's state, with accel and steer_rate."""
+        return _belief_state(self.belief_mean[5:], True)
 
 
 def _belief_state(values: np.ndarray, other: bool) -> VehicleState | None:
@@ -422,6 +432,18 @@ def _read_config(config: Any) -> Any:
         cfg["driver"] = _nest(cfg["driver"], "config.driver")
         return cfg
     raise InputError("config", f"must be None, a file path, a mapping or a DriverParams, got {type(config).__name__}")
+
+
+_FOLD_IN: list = []
+
+
+def _fold_in():
+    """``jax.random.fold_in``, compiled (the same keys; ~0.1 ms a call instead of ~0.8 ms)."""
+    if not _FOLD_IN:
+        import jax
+
+        _FOLD_IN.append(jax.jit(jax.random.fold_in))
+    return _FOLD_IN[0]
 
 
 def _seed(value: Any, field: str = "seed") -> int:
@@ -598,7 +620,7 @@ class HumanDriver:
         self._noise_sd = np.asarray(state_sds(driver.num)) * params.perception.world_noise_factor
         self._first_noise = self._rng.standard_normal(12) * self._noise_sd
         obs = np.concatenate([ego5, other7]) + self._first_noise
-        self._state = driver.init(obs, jax.random.fold_in(self._key, _INIT_KEY))
+        self._state = driver.init(obs, _fold_in()(self._key, _INIT_KEY))
         self._k = 0
         self._last = None
         self._retarget = False
@@ -639,7 +661,6 @@ class HumanDriver:
         Returns:
           ``Action(accel [m/s^2], steer_rate [rad/s])``; apply it over [t, t + dt].
         """
-        import jax
         import jax.numpy as jnp
 
         if self._state is None:
@@ -650,11 +671,11 @@ class HumanDriver:
         obs = truth + (self._first_noise if k == 0 else self._rng.standard_normal(12) * self._noise_sd)
         driver, state = self._driver, self._state
         if self._retarget:
-            particles = driver._initial(driver.num, jnp.asarray(obs, dtype=jnp.float64), jax.random.fold_in(self._key, _ATTEND_KEY + k))
+            particles = driver._initial(driver.num, jnp.asarray(obs, dtype=jnp.float64), _fold_in()(self._key, _ATTEND_KEY + k))
             state = state._replace(particles=particles, t=jnp.zeros_like(state.t))
             self._retarget = False
         t0 = time.perf_counter()
-        action, self._state, info = driver.step(state, obs, jax.random.fold_in(self._key, k))
+        action, self._state, info = driver.step(state, obs, _fold_in()(self._key, k))
         wall = time.perf_counter() - t0
         out = Action(float(action[0]), float(action[1]))
         if not (math.isfinite(out.accel) and math.isfinite(out.steer_rate)):
@@ -662,9 +683,7 @@ class HumanDriver:
         comps = driver.components
         self._last = Explanation(
             step=k, t=k * self.dt, action=out, observation=obs, surprise=float(info.surprise), evidence=float(info.evidence),
-            threshold=float(self._params.accumulator.threshold), replanned=bool(info.replanned),
-            belief_ego=_belief_state(info.belief_mean[:5], False), belief_other=_belief_state(info.belief_mean[5:], True),
-            belief_mean=info.belief_mean, belief_sd=info.belief_sd, particles=info.particles,
+            threshold=float(self._params.accumulator.threshold), replanned=bool(info.replanned), belief_mean=info.belief_mean, belief_sd=info.belief_sd, particles=info.particles,
             predicted_other_xy=info.predicted_ov_xy, plan=info.policy, planned_ego=info.planned_ego,
             components={c: float(v) for c, v in zip(comps, info.components_executed)},
             components_reference={c: float(v) for c, v in zip(comps, info.components_reference)},

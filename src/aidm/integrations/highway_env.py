@@ -204,7 +204,8 @@ class AIDMVehicle(Vehicle):
 
     After each driver call ``explain()`` is the driver's ``aidm.Explanation``; ``attended``
     is the vehicle it attends to (None: the phantom); ``aidm_log`` lists one dict per call
-    (``t`` [s], ``accel`` [m/s^2], ``steer_rate`` [rad/s], ``target``, ``replanned``).
+    (``t`` [s], ``accel`` [m/s^2], ``steer_rate`` [rad/s], ``target`` (``id`` of the attended
+    vehicle, None for the phantom), ``replanned``, ``wall_s`` (the driver step's wall time)).
     """
 
     DRIVER: Mapping[str, Any] = {}
@@ -372,8 +373,9 @@ class AIDMVehicle(Vehicle):
         self.attended = target
         a = self.driver.act(ego, other)
         self._command = (a.accel, a.steer_rate)
+        ex = self.driver.explain()
         self.aidm_log.append({"t": round(self._clock, 9), "accel": a.accel, "steer_rate": a.steer_rate,
-                              "target": None if target is None else id(target), "replanned": self.driver.explain().replanned})
+                              "target": None if target is None else id(target), "replanned": ex.replanned, "wall_s": ex.wall_s})
 
 
 class BrakingVehicle(Vehicle):
