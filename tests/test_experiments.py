@@ -196,7 +196,7 @@ def test_bad_spec_on_the_command_line_exits_2_with_one_line(tmp_path):
     assert result.stderr.count("\n") == 1 and "blocks[0].scenari: unknown key" in result.stderr
     assert not (tmp_path / "r").exists()
     result = runner.invoke(app, ["run", "no-such-spec"])
-    assert result.exit_code == 2 and "shipped specs: paper, quick, sensitivity" in result.stderr
+    assert result.exit_code == 2 and "shipped specs: paper, paper-full, quick, sensitivity" in result.stderr
     path.write_text("[[blocks]\n")
     result = runner.invoke(app, ["run", str(path)])
     assert result.exit_code == 2 and "malformed TOML" in result.stderr

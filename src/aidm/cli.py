@@ -270,6 +270,7 @@ def _scenario(name: str, speed: float, gap: float, steps: int) -> Scenario | Non
     for field, value, unit in (("speed", speed, "m/s"), ("gap", gap, "s")):
         if not (math.isfinite(value) and value > 0):
             raise InputError(field, f"must be a finite number > 0 {unit}, got {value}")
+    cli_scenarios.check_steps(steps)
     try:
         return front_to_rear(speed, gap, n_steps=steps)
     except ValueError as e:

@@ -92,8 +92,13 @@ def _err(field_: str, problem: str) -> Exception:
 
 
 def check_steps(steps: int | None) -> None:
+    from aidm.world.scenario import MAX_STEPS
+
     if steps is not None and (isinstance(steps, bool) or int(steps) != steps or steps < 1):
         raise _err("steps", f"must be an integer >= 1, got {steps}")
+    if steps is not None and steps > MAX_STEPS:
+        raise _err("steps", f"at most {MAX_STEPS} ({MAX_STEPS * 0.2:.0f} s of driving, 50x the paper's 12-s runs; "
+                            f"a run that long takes hours), got {steps}")
 
 
 def check_out_folder(out: Path) -> None:

@@ -138,7 +138,7 @@ def _registry():
 def _with_steps(scenario: Scenario, n_steps: int | None) -> Scenario:
     if n_steps is None or n_steps == scenario.n_steps:
         return scenario
-    return scenario.model_copy(update={"n_steps": int(n_steps)})
+    return Scenario.model_validate({**scenario.model_dump(), "n_steps": int(n_steps)})  # validated: bounded
 
 
 def _scenario_file(name: str, base: Path) -> str | Path:

@@ -51,8 +51,13 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_valida
 
 from aidm.agent.params import DriverParams
 from aidm.agent.presets import PRESETS, VARIANTS
+from aidm.world.scenario import MAX_STEPS
 
 Scalar = Union[bool, int, float, str]
+
+MAX_REPETITIONS = 10_000
+"""Upper bound of a block's repetitions: 10 000 per condition is 300x the paper's 32; more is a
+typo (a sweep of that size would run for weeks on a laptop)."""
 
 
 class SpecError(ValueError):
@@ -217,8 +222,8 @@ class Block(_Strict):
     kwargs: dict[str, Any] = Field(default_factory=dict, description="fixed builder arguments")
     grid: dict[str, list[Any]] = Field(default_factory=dict, description="builder argument -> values (Cartesian product)")
     variants: list[str] = Field(default_factory=lambda: ["full"], min_length=1)
-    repetitions: Optional[int] = Field(None, ge=1)
-    n_steps: Optional[int] = Field(None, ge=1)
+    repetitions: Optional[int] = Field(None, ge=1, le=MAX_REPETITIONS)
+    n_steps: Optional[int] = Field(None, ge=1, le=MAX_STEPS)
     param_sets: Optional[list[ParamSet]] = None
     sweeps: Optional[list[Sweep]] = None
     include_default: Optional[bool] = None
@@ -259,8 +264,8 @@ class Spec(_Strict):
     name: Optional[str] = Field(None, description="spec name (default: the file name)")
     description: str = ""
     preset: str = "published"
-    repetitions: int = Field(1, ge=1, description="default repetitions per block")
-    n_steps: Optional[int] = Field(None, ge=1, description="default: each scenario's own duration")
+    repetitions: int = Field(1, ge=1, le=MAX_REPETITIONS, description="default repetitions per block")
+    n_steps: Optional[int] = Field(None, ge=1, le=MAX_STEPS, description="default: each scenario's own duration")
     particles: bool = Field(False, description="store the predicted particles and plans in the trace files")
     overrides: dict[str, Any] = Field(default_factory=dict, description="dotted path -> value for every run")
     variants: dict[str, dict[str, Any]] = Field(default_factory=dict, description="user-defined variants: name -> dotted overrides")

@@ -17,7 +17,7 @@ from __future__ import annotations
 
 from typing import Any
 
-from pydantic import Field, model_validator
+from pydantic import Field, field_validator, model_validator
 
 from aidm._model import StrictModel, param
 from aidm.world.norms import LaneNorm, Norm
@@ -35,6 +35,11 @@ class VehicleInit(StrictModel):
     v: float = param(0.0, "m/s", "scenario", "speed", ge=0)
 
 
+MAX_STEPS = 3000
+"""Upper bound of ``Scenario.n_steps``: 3 000 steps of 0.2 s are 10 minutes of driving, 50x the
+paper's 12-s runs and an hour or more of compute; a larger number is a typo, not a study."""
+
+
 class Scenario(StrictModel):
     """A complete conflict: everything the world needs and what the driver may know."""
 
@@ -50,6 +55,14 @@ class Scenario(StrictModel):
     onset_time: float = param(0.8, "s", "OSF analysis (first a_OV < -0.1)", "conflict onset used by the measurements", ge=0)
     driver_overrides: dict[str, Any] = Field(default_factory=dict)
     condition: dict[str, float] = Field(default_factory=dict)
+
+    @field_validator("n_steps")
+    @classmethod
+    def _bounded_steps(cls, v: int) -> int:
+        if v > MAX_STEPS:
+            raise ValueError(f"at most {MAX_STEPS} steps ({MAX_STEPS * 0.2:.0f} s of driving at 0.2 s, 50x the paper's 12-s runs); "
+                             f"got {v}")
+        return v
 
     @model_validator(mode="before")
     @classmethod
