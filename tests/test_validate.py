@@ -101,13 +101,16 @@ def test_front_to_rear_verdicts_on_a_constructed_store(tmp_path):
         return lo if r.scenario_kwargs["gap"] != 0.5 else lo + 0.2  # one step late at the 0.5 s gap
 
     results = _store_rows(tmp_path, spec, lambda r: "brake_only", first_replan_after_onset=replan,
-                          perception_delay=lambda r: 0.2, detection_prediction=lambda r: 0.2, brake_onset=lambda r: 1.0)
+                          perception_delay=lambda r: 0.2, detection_prediction=lambda r: 0.2, brake_onset=lambda r: 1.0,
+                          brake_rt_fit=lambda r: 1.1 if r.repetition == 0 else 1.6)
     vs = V.evaluate(results, spec, ["front-to-rear"])
-    head = {v.item: v for v in vs[:3]}
+    head = {v.item: v for v in vs[:4]}
     assert head["perception delay = threshold prediction in every run"].passed is True
+    fit = head["brake_rt_fit - brake_onset in [-0.1, +0.45] s (brake-only and brake-and-steer runs)"]
+    assert fit.ours.startswith("50.0% of 56") and fit.passed is False  # half the runs 0.6 s after the onset
     rp = head["median first re-plan after onset = deposit's"]
     assert rp.ours == "24/28" and rp.passed is True
-    tvd = [v for v in vs[3:]]
+    tvd = [v for v in vs[4:]]
     assert len(tvd) == 28
     # all brake_only: TVD = 1 - deposit's brake-only share, <= 0.25 only where the deposit brakes only (>= 0.75)
     expect = sum(float(t["brake_only"]) >= 0.75 for t in targets.values())

@@ -68,6 +68,10 @@ JUDGED_EVIDENCE_EXP = 22
 INCREMENT_TOLERANCE = 0.10
 """Relative tolerance of the median increment between detection and re-plan."""
 TVD_BOUND = 0.25
+RT_FIT_WINDOW = (-0.1, 0.45)
+"""s: brake_rt_fit - brake_onset of a brake-only or brake-and-steer run should lie in this range
+(the deposit's fitted RTs lie 0-0.4 s after its first a <= -1 m/s^2 step)."""
+RT_FIT_SHARE = 0.95
 COUNTS_NEEDED = {"perception": 28, "replan": 22, "outcome": 20}
 OUTCOME_CLASSES = ("leave_road", "collision", "braking_pre", "lane_change", "brake_steer", "brake_only")
 """Front-to-rear outcome classes of the deposit table (ours may also be ``none``)."""
@@ -332,6 +336,14 @@ def _front_to_rear(stored: list[_Stored]) -> list[Verdict]:
                 f"re-plan equal; TVD <= {TVD_BOUND}", None,
                 {"perception_exact": exact, "replan_ok": rp_ok, "replan": rp, "tvd": tvd, "shares_ours_deposit": shares,
                  "brake_onset": bo, "n": len(runs)}))
+    fits = [r for s in stored for r in [s.row] if r["scenario"] == "front-to-rear" and r.get("outcome") in f2r.FIT_OUTCOMES
+            and r.get("brake_rt_fit") is not None and r.get("brake_onset") is not None]
+    if fits:
+        d = np.array([r["brake_rt_fit"] - r["brake_onset"] for r in fits])
+        inside = float(np.mean((d >= RT_FIT_WINDOW[0] - 1e-9) & (d <= RT_FIT_WINDOW[1] + 1e-9)))
+        out.insert(0, Verdict("front-to-rear", "brake_rt_fit - brake_onset in [-0.1, +0.45] s (brake-only and brake-and-steer runs)",
+                              f"{inside:.1%} of {len(d)} (median {np.median(d):+.2f} s, range {d.min():+.2f}..{d.max():+.2f})",
+                              "deposit: fitted RT 0-0.4 s after its brake onset", f">= {RT_FIT_SHARE:.0%}", inside >= RT_FIT_SHARE))
     if n_cond:
         out.insert(0, Verdict("front-to-rear", "perception delay = threshold prediction in every run", f"{counts['perception']}/{n_cond}",
                               "28/28", "all", counts["perception"] >= COUNTS_NEEDED["perception"] * n_cond / 28))
