@@ -1,7 +1,7 @@
-"""Evidence accumulation (model §9): E_t = E_{t-1} + lambda * surprise_t; re-plan at E >= 1, reset to 0.
+"""Evidence accumulation (docs/model.md §6): E_t = E_{t-1} + lambda * surprise_t; re-plan at E >= 1, reset to 0.
 
 Surprise is minus the sum of the seven pragmatic components of the plan being followed (the
-extended reference plan); the epistemic component is excluded (model §9.1). These run on the
+extended reference plan); the epistemic component is excluded (docs/model.md §6.1). These run on the
 host: the decision to re-plan selects which compiled function runs next, instead of a batched
 ``cond`` that would evaluate both branches.
 """

@@ -1,4 +1,4 @@
-"""Belief over the world state: particles updated by KDE -> Gaussian mixture -> resample (model §5).
+"""Belief over the world state: particles updated by KDE -> Gaussian mixture -> resample (docs/model.md §2).
 
 Per step: (1) advance every particle once (ego with its executed action, deterministic; OV by
 the tournament with belief-update noise, scale 1); (2) place a Gaussian kernel on every
@@ -23,7 +23,7 @@ from aidm.world.vehicle import bicycle_step
 
 
 def initial_particles(num, obs, key, n: int):
-    """(N, 12): ego exactly as observed; OV = observation + N(0, state-layout sd^2) (open items §1.4)."""
+    """(N, 12): ego exactly as observed; OV = observation + N(0, state-layout sd^2) (docs/model.md §2.1)."""
     sd = state_sds(num).at[L.EGO].set(0.0)
     return obs[None, :] + jax.random.normal(key, (n, L.DIM)) * sd
 

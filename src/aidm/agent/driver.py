@@ -2,7 +2,7 @@
 ``step(state, observation, key) -> (action, DriverState, StepInfo)``.
 
 The driver sees only observations (the 12-vector of ``aidm.agent.layout``) and what the
-scenario hands it: the road and the other vehicle's norms. Per step (model §9.3):
+scenario hands it: the road and the other vehicle's norms. Per step (docs/model.md §6.3):
 1. belief update with the action executed at t-1 (skipped at t = 0, where the belief is built
    from the first observation);
 2. one prediction set for the horizon (tournament, noise x ``noise_pred_fac``) and one sampled

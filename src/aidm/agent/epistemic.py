@@ -1,4 +1,4 @@
-"""Epistemic value: the paper's particle estimator of the information gain (model §8.4).
+"""Epistemic value: the paper's particle estimator of the information gain (docs/model.md §4.12).
 
 Per predicted step tau, with N particles s_k and one sampled observation o_j per particle:
 

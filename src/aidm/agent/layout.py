@@ -3,7 +3,7 @@
 ``ego x, y, theta, delta, v`` (0-4) then ``OV x, y, theta, delta, v, a, omega`` (5-11). The
 world's observation uses the same layout, so a particle and an observation can be passed to
 the same observation function. The gaze states of the released code are omitted (inert in all
-published runs, spec/model.md §3.1).
+published runs, docs/model.md §0.2).
 """
 
 EGO = slice(0, 5)

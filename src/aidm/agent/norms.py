@@ -1,4 +1,4 @@
-"""Compile the scenario's norm descriptions into the normative probability p_n (model §6.4).
+"""Compile the scenario's norm descriptions into the normative probability p_n (docs/model.md §3.4–3.5).
 
 ``make_normative_probability(norms)`` returns ``p_n(num, ov) -> (...)`` for OV states
 ``ov (..., >=5)`` (x, y, theta, delta, v, ...): the product of the norms' levels. Every norm is

@@ -1,9 +1,10 @@
 """Validated, frozen parameter models of the driver, one per concern.
 
 Every field carries its unit and source (Paper Table 1, SI, released Code, or "our choice"
-where spec/model.md marks the value NOT FOUND; those choices are explained in
-docs/model_choices.md). The defaults are the ``published`` preset; ``aidm.agent.presets``
-builds the ``documented`` preset and the ablation variants as overrides of these.
+where no source gives the value ("NOT FOUND"); those choices are explained in
+docs/model_choices.md; docs/model.md describes every mechanism with its parameters). The
+defaults are the ``published`` preset; ``aidm.agent.presets`` builds the ``documented`` preset
+and the ablation variants as overrides of these.
 """
 
 from __future__ import annotations
@@ -18,18 +19,18 @@ from aidm.world.vehicle import VehicleParams
 
 
 class PerceptionParams(StrictModel):
-    """Observation model p(o|s): looming perception with a detection threshold (model §4)."""
+    """Observation model p(o|s): looming perception with a detection threshold (docs/model.md §1)."""
 
     looming: bool = param(True, "-", "Code (Loom_perc)", "observe the OV's longitudinal state through looming")
     looming_threshold: float = param(0.00215, "rad/s", "Paper Table 1", "detection threshold on |dphi/dt|", ge=0)
     perception_gate_widths: float = param(3.0, "vehicle widths", "Code (decoder.py:121-128)", "looming applies while |dy| < this x d", gt=0)
     noise_factor: float = param(0.01, "-", "Code (perc_noise_factor)", "multiplies every assumed noise scale", gt=0)
     x_sd: float = param(0.5, "m", "our choice (NOT FOUND; << 1 m effective)", "position noise, base value", gt=0)
-    y_sd: float = param(0.003, "m", "our choice (open items §2.1 estimate)", "lateral position noise, base", gt=0)
-    theta_sd: float = param(0.03, "rad", "our choice (open items §2.1 estimate)", "heading noise, base", gt=0)
+    y_sd: float = param(0.003, "m", "our choice (the review's order-of-magnitude estimate)", "lateral position noise, base", gt=0)
+    theta_sd: float = param(0.03, "rad", "our choice (the review's order-of-magnitude estimate)", "heading noise, base", gt=0)
     delta_sd: float = param(0.003, "rad", "our choice (NOT FOUND)", "steering-angle noise, base", gt=0)
     v_sd: float = param(0.5, "m/s", "our choice (NOT FOUND; << 1 m/s effective)", "speed noise, base", gt=0)
-    a_sd: float = param(0.002, "m/s^2", "our choice (open items §1.4 estimate)", "OV acceleration noise, base", gt=0)
+    a_sd: float = param(0.002, "m/s^2", "our choice (the review's order-of-magnitude estimate)", "OV acceleration noise, base", gt=0)
     w_sd: float = param(0.003, "rad/s", "our choice (NOT FOUND)", "OV steering-rate noise, base", gt=0)
     phi_sd: float = param(1e-3, "rad", "SI Eq. 37 via Review", "visual-angle noise, base (LA_sd)", gt=0)
     dphi_sd: float = param(1e-3, "rad/s", "SI Eq. 37 via Review", "looming-rate noise, base (d_LA_sd)", gt=0)
@@ -45,23 +46,23 @@ class PerceptionParams(StrictModel):
         "or subthreshold_accel_sd mapped to angle space at the particle's distance, d/(dx^2 + d^2/4) x it ('acceleration': the same "
         "believed lead-acceleration spread at every distance)")
     subthreshold_accel_sd: float = param(
-        0.2, "m/s^2", "Review (spec/model.md §5.5: spread at 15 m/s, 1.5 s)",
+        0.2, "m/s^2", "Review (the released belief's spread at 15 m/s, 1.5 s)",
         "lead-acceleration sd below threshold with subthreshold_ddphi_sd_space = 'acceleration'", gt=0)
     ego_lateral_clamp_sd: float = param(1e-6, "m, rad", "Code", "ego y, theta, delta sd in the planning layout", gt=0)
     world_noise_factor: float = param(0.001, "-", "Code (Decoder_true)", "true-world noise = assumed x this", ge=0)
 
 
 class BeliefParams(StrictModel):
-    """Particle belief and its KDE -> Gaussian-mixture update (model §5)."""
+    """Particle belief and its KDE -> Gaussian-mixture update (docs/model.md §2)."""
 
     n_particles: int = param(75, "-", "Paper Table 1", "particles N", ge=1)
     bandwidth_rule: Literal["scott", "silverman"] = param("scott", "-", "our choice (NOT FOUND)", "KDE bandwidth factor rule")
-    variance_floor: float = param(1e-9, "state units^2", "spec §5.3 recommendation", "kernel variance floor; degenerate dims stay degenerate", gt=0)
+    variance_floor: float = param(1e-9, "state units^2", "our choice (tiny: the released belief keeps degenerate dims exact, Review)", "kernel variance floor; degenerate dims stay degenerate", gt=0)
     degenerate_variance: float = param(1e-12, "state units^2", "our choice", "variance below which a dimension does not count in D of the bandwidth rule", gt=0)
 
 
 class PredictionParams(StrictModel):
-    """Norm-conditioned transition of the OV (tournament) and the prediction roll-out (model §6)."""
+    """Norm-conditioned transition of the OV (tournament) and the prediction roll-out (docs/model.md §3)."""
 
     a_sd_model: float = param(3.0, "m/s^2", "Paper Table 1", "sigma_a,0: OV acceleration noise in the belief update", gt=0)
     w_sd_model: float = param(0.4575, "rad/s", "Paper Table 1 (rear-end code: 0.0045)", "sigma_omega,0: OV steering-rate noise in the belief update", gt=0)
@@ -70,7 +71,7 @@ class PredictionParams(StrictModel):
     n_norm: int = param(32, "-", "SI §2.1, Code (N_norm)", "tournament candidates per particle per step M_n", ge=1)
     norm_horizon: int = param(20, "steps", "Paper Table 1", "held-control projection horizon H_n", ge=1)
     norm_projection: Literal["held-controls", "held-steering-angle"] = param(
-        "held-steering-angle", "-", "maintainers' decision D1 (docs/model_choices.md), both presets; 'held-controls' is the spec's first reading",
+        "held-steering-angle", "-", "maintainers' decision D1 (docs/model_choices.md), both presets; 'held-controls' is the first reading",
         "what the H_n projection holds: the candidate's (a, omega), or its a and steering angle (omega = 0 after the first step)")
     norm_projection_speed: Literal["held-acceleration", "held-speed"] = param(
         "held-speed", "-", "NOT FOUND; the deposit's per-step evidence (docs/model_choices.md, 'Per-step evidence')",
@@ -80,7 +81,7 @@ class PredictionParams(StrictModel):
 
 
 class PedalParams(StrictModel):
-    """One foot on two pedals (model §7.5; published values from spec/source_data_scenarios.md §4.3)."""
+    """One foot on two pedals (docs/model.md §5.5–5.6; published values from the paper's Source Data)."""
 
     enabled: bool = param(True, "-", "Code (use_pedals)", "apply the pedal projection")
     a_neutral: float = param(-0.2, "m/s^2", "Source Data (Table 1 says -0.1)", "hold value a0 of every gas<->brake transition", le=0)
@@ -93,7 +94,7 @@ class PedalParams(StrictModel):
 
 
 class PreferenceParams(StrictModel):
-    """Preferred observations p(o) (model §8.3), each log-component with maximum 0."""
+    """Preferred observations p(o) (docs/model.md §4), each log-component with maximum 0."""
 
     speed_sd: float = param(0.5, "m/s", "Paper Table 1", "sigma_v", gt=0)
     speed_offset: float = param(0.0, "m/s", "Code (v_diff, always 0)", "desired speed = initial speed + this")
@@ -114,7 +115,7 @@ class PreferenceParams(StrictModel):
     g_collision: float = param(-10000.0, "-", "Paper Table 1", "g_C: collision at 10 m/s relative speed", lt=0)
     collision_box_factor: float = param(1.15, "-", "Code/SI", "inflation of the collision box", gt=0)
     collision_geometry: Literal["heading-aware", "aligned"] = param(
-        "aligned", "-", "Code (aligned); the intersection scenario selects heading-aware (spec §8.3.7)",
+        "aligned", "-", "Code (aligned); the intersection scenario selects heading-aware (our choice, docs/model.md §4.9)",
         "'aligned': |dy| <= f d and |dx| <= f L (the code's form); 'heading-aware': the OV's extent rotated into the ego frame (identical for aligned or opposing vehicles)")
     severity_floor: float = param(0.2, "-", "SI Eq. 48, Code", "severity at zero relative speed", ge=0)
     severity_ref_speed: float = param(10.0, "m/s", "Paper, SI Eq. 48", "relative speed of severity 1", gt=0)
@@ -126,12 +127,12 @@ class PreferenceParams(StrictModel):
     collision_running_min: bool = param(True, "-", "SI Eq. 47", "a roll-out keeps its worst collision value")
     t_react: float = param(1.0, "s", "SI §2.4, Paper", "reaction time of the safety margin", ge=0)
     safety_factor: float = param(0.5, "-", "SI/Code via TrackB", "safety penalty = this x g_C x severity", ge=0)
-    a_ov_min: float = param(-8.0, "m/s^2", "Code lookup saturates here (experiments §2.5)", "worst-case OV deceleration in p_safe", lt=0)
+    a_ov_min: float = param(-8.0, "m/s^2", "Code lookup saturates here (Review; docs/model.md §4.11)", "worst-case OV deceleration in p_safe", lt=0)
     ego_max_brake: float = param(8.0, "m/s^2", "Code (a_max)", "ego braking capability in p_safe", gt=0)
 
 
 class PlannerParams(StrictModel):
-    """CEM policy selection (model §7.3–7.4) and the expected free energy weights (§8)."""
+    """CEM policy selection (docs/model.md §5) and the expected free energy weights (§4.1)."""
 
     n_policies: int = param(100, "-", "Paper Table 1", "policies M per CEM iteration", ge=1)
     elite_fraction: float = param(0.1, "-", "Paper Table 1", "beta", gt=0, le=1)
@@ -147,7 +148,7 @@ class PlannerParams(StrictModel):
 
 
 class AccumulatorParams(StrictModel):
-    """Evidence accumulation and re-planning (model §9)."""
+    """Evidence accumulation and re-planning (docs/model.md §6)."""
 
     enabled: bool = param(True, "-", "Code (EA_mode)", "False: re-plan at every step")
     log10_rate: float = param(-5.95, "log10", "Paper Table 1 (EA_fac)", "lambda = 10^this", le=5, ge=-20)

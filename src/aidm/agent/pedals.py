@@ -1,6 +1,7 @@
-"""One foot on two pedals: the projection applied to every sampled acceleration sequence (model §7.5).
+"""One foot on two pedals: the projection applied to every sampled acceleration sequence (docs/model.md §5.5–5.6).
 
-Rules (published values from the paper's Source Data, spec/source_data_scenarios.md §4.3):
+Rules (published values from the paper's Source Data, the ego acceleration traces of Figs. 3a, 3b,
+5a and 5b; docs/model.md §5.5):
 - accelerations above ``a_neutral`` are "gas", below are "brake"; cruising at 0 counts as gas;
 - a change that would cross ``a_neutral`` first goes to exactly ``a_neutral`` and stays there
   ``hold_steps`` steps (0.2 s each) before it may continue to the other side;

@@ -1,16 +1,17 @@
 """Observation model p(o|s): looming geometry, the detection threshold and the two layouts.
 
-Perception layout (belief update, spec/model_open_items.md §1.2): ``ego x, y, theta, delta, v``
+Perception layout (belief update, docs/model.md §1.3): ``ego x, y, theta, delta, v``
 then ``OV phi, dphi, ddphi, y, theta, delta, omega`` (the OV's x, v, a are seen only through
 the visual angle phi, its rate and its second derivative). When looming does not apply (the
 OV is not ahead or |dy| >= gate x d) or looming perception is switched off, the state layout
 is used instead: ``ego(5), OV x, y, theta, delta, v, a, omega``. Both have 12 channels.
 
-Threshold rule (model §4.4): where |dphi| < dphi_0 the means of dphi and ddphi are replaced by
-the zero-relative-motion values (0) and their sds by the sub-threshold values; applied both to
-the observation and to every particle's predicted observation.
+Threshold rule (docs/model.md §1.5): where |dphi| < dphi_0 the means of dphi and ddphi are
+replaced by their values at zero relative velocity (dphi 0; ddphi 0 in the observation, d a_c / D
+in a particle's predicted observation by default) and their sds by the sub-threshold values;
+applied both to the observation and to every particle's predicted observation.
 
-Distances are centre to centre, projected on the ego heading (model §4.2).
+Distances are centre to centre, projected on the ego heading (docs/model.md §1.1).
 """
 
 from __future__ import annotations

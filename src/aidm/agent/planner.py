@@ -1,4 +1,4 @@
-"""Policy selection by the cross-entropy method (model §7.3–7.4).
+"""Policy selection by the cross-entropy method (docs/model.md §5.2–5.4).
 
 ``make_cem(n_policies, n_elite, iterations)`` returns ``cem(num, key, evaluate, mean0, sd0)``
 over decision arrays (T, 2) of ``a [m/s^2], omega [rad/s]``: ``iterations`` rounds of sampling

@@ -1,8 +1,9 @@
-"""Norm-conditioned transition of the other vehicle: the sampling tournament (model §6.2).
+"""Norm-conditioned transition of the other vehicle: the sampling tournament (docs/model.md §3.1–3.2).
 
 For every particle and step: draw M_n candidate controls around the particle's current
 controls (random walk, sd = scale x (sigma_a0, sigma_omega0)), advance each candidate one
-step, project it H_n steps ahead with held controls, weight it by
+step, project it H_n steps ahead holding what ``projection`` / ``projection_speed`` say
+(docs/model.md §3.3), weight it by
 ``min(p_n(now), harmonic_mean(p_n(next), p_n(projected)))`` and keep one candidate drawn in
 proportion to the weights. With M_n = 1 this is plain kinematic sampling. The same transition
 serves the belief update (scale 1) and the H-step prediction (scale ``noise_pred_fac``).
@@ -155,8 +156,8 @@ def make_transition(p_n, n_norm: int, norm_horizon: int, dt: float, projection: 
     """Build ``transition(num, ov (..., 7), key, scale) -> ov' (..., 7)``.
 
     ``projection`` is what the H_n-step compliance projection holds after the candidate's
-    first step: ``"held-controls"`` keeps its (a, omega) (spec §6.2), ``"held-steering-angle"``
-    keeps a and the steering angle reached (omega = 0), see docs/model_choices.md.
+    first step: ``"held-controls"`` keeps its (a, omega) (the first reading), ``"held-steering-angle"``
+    keeps a and the steering angle reached (omega = 0), see docs/model.md §3.3.
     ``projection_speed`` is what it does with the speed: ``"held-acceleration"`` keeps the
     candidate's acceleration (the speed changes linearly, stopping at 0), ``"held-speed"``
     keeps the speed the candidate reached (a = 0 in the projection).

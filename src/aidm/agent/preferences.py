@@ -1,4 +1,4 @@
-"""Pragmatic value: the log-preferences of model §8.3, each with maximum 0.
+"""Pragmatic value: the log-preferences of docs/model.md §4, each with maximum 0.
 
 ``make_pragmatic(static)`` returns ``pragmatic(num, ctx, policies) -> (M, 7)``: for each policy
 the components speed, effort, steering rate, lateral (lane structure + lane-change
@@ -102,7 +102,7 @@ def ego_rollout(num, dt, ego0, policies, step_major: bool = False):
 
 
 def lane_cost(num, road, y):
-    """Lane-structured lateral log-preference of centre positions y (...); model §8.3.4.
+    """Lane-structured lateral log-preference of centre positions y (...); docs/model.md §4.6.
 
     ``road`` = (centres (L,), directions (L,), lane width [m]). Returns (cost, nearest lane
     index, straddling a lane marker), each shaped like ``y``.

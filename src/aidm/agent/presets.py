@@ -16,7 +16,7 @@ from aidm.agent.params import DriverParams
 
 PRESETS = ("published", "documented")
 
-# The paper/SI text where it differs from the released code (spec/model.md §12).
+# The paper/SI text where it differs from the released code (docs/model.md §9.1).
 DOCUMENTED_OVERRIDES: dict[str, Any] = {
     # Decision D2: the paper's design statement, noise constant in phi-space.
     "perception": {"subthreshold_ddphi_sd_space": "angle"},

@@ -1,6 +1,6 @@
 """Oriented-rectangle overlap (separating-axis test) on true vehicle states.
 
-Outcome definition of a collision (spec/experiments.md §6.1e recommendation): the two
+Outcome definition of a collision (our choice, docs/model.md §0.7; the sources give none): the two
 length x width boxes, centred at the vehicles' reference points and rotated by their
 headings, overlap. The agent's 1.15-inflated box is agent-side and not used here.
 """

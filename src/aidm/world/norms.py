@@ -1,4 +1,4 @@
-"""Traffic norms of the other vehicle as data (spec/model.md §6.4).
+"""Traffic norms of the other vehicle as data (docs/model.md §3.4–3.5).
 
 A norm maps an OV state to a normative probability with three levels: 1 in the normal region,
 ``marginal_level`` in a marginal band, ``marginal_level * violation_factor`` beyond (the levels

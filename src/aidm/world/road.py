@@ -3,7 +3,7 @@
 The ego's road is a ``StraightRoad`` along the x axis: lanes (centre line y and direction of
 travel) between two road edges. It is what a scenario hands the driver for its lateral
 preferences, and what the world uses for the road-departure test on true states
-(spec/experiments.md §2.1).
+(docs/model.md §0.4).
 
 Junctions are described by optional extras on the same road:
 

@@ -3,7 +3,7 @@
 The driver receives from a scenario only the road (for its lateral preferences) and the
 other vehicle's norms (for its predictions); never the script or the true state.
 ``driver_overrides`` holds parameter overrides that the released code applies in this
-scenario only (e.g. the front-to-rear OV steering noise 0.0045 rad/s, spec/model.md §5.4); the
+scenario only (e.g. the front-to-rear OV steering noise 0.0045 rad/s, docs/model.md §9.2); the
 ``published`` preset applies them, the ``documented`` preset does not.
 
 Norm geometry may be written by name (a string naming one of ``road.regions`` or
@@ -112,7 +112,7 @@ def _region(road: StraightRoad, ref: Any, where: str) -> Any:
 
 
 def front_to_rear(speed: float, gap: float, *, n_steps: int = 60, dt: float = 0.2) -> Scenario:
-    """Lead vehicle braking (spec/experiments.md §2).
+    """Lead vehicle braking (docs/scenarios.md, "Front-to-rear").
 
     Args:
       speed: common initial speed v0 of ego and lead [m/s], > 0.

@@ -2,17 +2,20 @@
 
 ``build(name, **kwargs)`` builds one by name from ``SCENARIOS``:
 
-- ``front-to-rear(speed, gap)``: lead vehicle braking (spec/experiments.md §2);
+- ``front-to-rear(speed, gap)``: lead vehicle braking;
 - ``lateral-incursion(variant)``: opposite-direction lateral incursion, ``steep`` / ``medium`` /
-  ``shallow`` (§3; path rule from source_data_scenarios.md §2);
+  ``shallow`` (path rule fitted to the paper's Fig. 4 Source Data);
 - ``intersection(variant, speed)``: right turn into the ego's path, ``rs`` / ``rns``, ego speed
-  14.66 / 15.50 / 16.33 m/s in the paper (§4; geometry from source_data_scenarios.md §3);
+  14.66 / 15.50 / 16.33 m/s in the paper (geometry fitted to the Fig. 5 Source Data);
 - ``benign()``: the lateral-incursion road with the oncoming vehicle simply passing in its
-  own lane (§5.1).
+  own lane (the SI's benign scenario).
+
+docs/scenarios.md describes each (its sections "The paper's scenarios").
 
 The same scenarios ship as TOML files (``aidm/scenarios/*.toml``, ``aidm.world.loader``).
 ``REFERENCE_PATHS`` holds the other vehicle's published example paths (the paper's Source
-Data, as tabulated in source_data_scenarios.md §2.3, §2.4, §3.3, §3.4) for checks and figures.
+Data for Figs. 4 and 5: steep Exp_0-case=30, medium Exp_1-case=24, RS Exp_2-case=0, RNS
+Exp_3-case=0) for checks and figures.
 """
 
 from __future__ import annotations
@@ -30,7 +33,7 @@ LANE_WIDTH = 3.65
 VEHICLE_LENGTH = 4.2
 VEHICLE_WIDTH = 1.72
 
-# --- lateral incursion (spec/experiments.md §3, source_data_scenarios.md §2) --------------
+# --- lateral incursion (docs/scenarios.md, "Lateral incursion") ----------------------------
 
 INCURSION_SPEED = 17.88
 """m/s, both vehicles (40 mph)."""
@@ -69,7 +72,7 @@ def _oncoming_start() -> float:
 
 
 def lateral_incursion(variant: str = "medium", *, n_steps: int = 60, dt: float = 0.2, shoulder: float = SHOULDER) -> Scenario:
-    """Opposite-direction lateral incursion (spec/experiments.md §3).
+    """Opposite-direction lateral incursion (docs/scenarios.md, "Lateral incursion").
 
     Args:
       variant: ``steep`` (rel_target -0.8), ``medium`` (0.0) or ``shallow`` (+0.9).
@@ -97,7 +100,7 @@ def lateral_incursion(variant: str = "medium", *, n_steps: int = 60, dt: float =
 
 
 def benign(*, n_steps: int = 60, dt: float = 0.2, shoulder: float = SHOULDER) -> Scenario:
-    """Benign control (spec/experiments.md §5.1): the lateral-incursion road and start, the
+    """Benign control (docs/scenarios.md, "Benign control"): the lateral-incursion road and start, the
     oncoming vehicle keeps its lane and speed. ``onset_time`` is the incursion's trigger time
     (0.4 s), so any brake or steer response counts from the same instant."""
     return Scenario(
@@ -116,7 +119,7 @@ def benign(*, n_steps: int = 60, dt: float = 0.2, shoulder: float = SHOULDER) ->
     )
 
 
-# --- intersection (spec/experiments.md §4, source_data_scenarios.md §3) ---------------------
+# --- intersection (docs/scenarios.md, "Intersection, right turn into path") -----------------
 
 INTERSECTION_SPEEDS = (14.66, 15.50, 16.33)
 """m/s, ego initial speeds of the paper (32 repetitions each)."""
@@ -198,7 +201,7 @@ def intersection_road(curb_radius: float = CURB_RADIUS) -> StraightRoad:
 
 
 def intersection(variant: str = "rs", speed: float = 15.5, *, n_steps: int = 50, dt: float = 0.2, curb_radius: float = CURB_RADIUS) -> Scenario:
-    """Right turn into the ego's path (spec/experiments.md §4).
+    """Right turn into the ego's path (docs/scenarios.md, "Intersection, right turn into path").
 
     Args:
       variant: ``rs`` (the OV waits at its stop line and starts when the ego is 4.2 s from the
@@ -268,7 +271,7 @@ def build(name: str, **kwargs) -> Scenario:
 # --- published example paths (t [s], x [m], y [m] of the OV centre) -------------------------
 
 REFERENCE_PATHS: dict[str, tuple[tuple[float, float, float], ...]] = {
-    # source_data_scenarios.md §2.3 (Exp_0-case=30); y after 4.8 s extrapolated along the final heading there
+    # Fig. 4 Source Data, Exp_0-case=30; y after 4.8 s extrapolated along the final heading there
     "steep": (
         (0.0, 202.668, 3.650), (0.2, 199.092, 3.650), (0.4, 195.516, 3.650), (0.6, 191.940, 3.646), (0.8, 188.362, 3.630),
         (1.0, 184.783, 3.594), (1.2, 181.207, 3.537), (1.4, 177.633, 3.466), (1.6, 174.059, 3.390), (1.8, 170.485, 3.310),
@@ -279,7 +282,7 @@ REFERENCE_PATHS: dict[str, tuple[tuple[float, float, float], ...]] = {
         (6.0, 95.381, -2.187), (7.0, 77.498, -3.838), (8.0, 59.615, -5.489), (9.0, 41.731, -7.141), (10.0, 23.848, -8.792),
         (11.0, 5.965, -10.444),
     ),
-    # §2.4 (Exp_1-case=24), stored values
+    # Fig. 4 Source Data, Exp_1-case=24, stored values
     "medium": (
         (0.0, 202.668, 3.650), (0.2, 199.092, 3.650), (0.4, 195.516, 3.650), (0.6, 191.939, 3.641), (0.8, 188.360, 3.605),
         (1.0, 184.780, 3.537), (1.2, 181.202, 3.444), (1.4, 177.625, 3.333), (1.6, 174.048, 3.212), (1.8, 170.474, 3.090),
@@ -290,7 +293,7 @@ REFERENCE_PATHS: dict[str, tuple[tuple[float, float, float], ...]] = {
         (6.0, 95.389, -0.407), (7.0, 77.508, -1.333), (8.0, 59.628, -2.258), (9.0, 41.747, -3.183), (10.0, 23.867, -4.108),
         (11.0, 5.986, -5.033),
     ),
-    # §3.3 (Exp_2-case=0), y rebuilt there from v, theta, delta
+    # Fig. 5 Source Data, Exp_2-case=0, y rebuilt from v, theta, delta (anchored at 3.4 s)
     "rs": (
         (0.0, 0.000, -13.922), (0.2, 0.000, -13.922), (0.4, 0.000, -13.922), (0.6, 0.000, -13.893), (0.8, 0.001, -13.805),
         (1.0, 0.003, -13.658), (1.2, 0.008, -13.453), (1.4, 0.017, -13.189), (1.6, 0.035, -12.866), (1.8, 0.068, -12.485),
@@ -301,7 +304,7 @@ REFERENCE_PATHS: dict[str, tuple[tuple[float, float, float], ...]] = {
         (6.0, 14.418, 0.144), (6.2, 15.778, 0.176), (6.4, 17.139, 0.176), (6.6, 18.499, 0.158), (6.8, 19.859, 0.127),
         (7.0, 21.219, 0.093), (8.0, 28.020, 0.062), (9.0, 34.822, 0.017),
     ),
-    # §3.4 (Exp_3-case=0), y rebuilt there
+    # Fig. 5 Source Data, Exp_3-case=0, y rebuilt (anchored at the recorded position at 1.6 s)
     "rns": (
         (0.0, 0.000, -18.712), (0.2, 0.000, -17.352), (0.4, 0.000, -15.991), (0.6, 0.000, -14.631), (0.8, 0.047, -13.272),
         (1.0, 0.203, -11.920), (1.2, 0.472, -10.587), (1.4, 0.855, -9.281), (1.6, 1.338, -8.009), (1.8, 1.925, -6.781),
@@ -316,7 +319,7 @@ REFERENCE_PATHS: dict[str, tuple[tuple[float, float, float], ...]] = {
 
 REFERENCE_STEER_RATES: dict[str, tuple[float, ...]] = {
     # the OV's steering rate [rad/s] that produced the state at t = 0, 0.2, ..., 3.6 s (backward
-    # looking, source_data_scenarios.md §2.3-2.4); 0 afterwards
+    # looking, Fig. 4 Source Data); 0 afterwards
     "steep": (0.0, 0.0, 0.0, 0.01310, 0.01388, 0.00639, 0.0, -0.02072, -0.00393, -0.00282, -0.00025, -0.00324, -0.00089,
               0.02680, 0.03026, 0.03452, 0.03011, -0.03033, -0.09286),
     "medium": (0.0, 0.0, 0.0, 0.03208, 0.01843, -0.00360, -0.00980, -0.01224, -0.01822, -0.00268, -0.00205, -0.00321,

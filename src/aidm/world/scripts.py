@@ -13,7 +13,7 @@ Library (documented in docs/scenarios.md):
 - ``steering_profile``: a table of steering rates (and accelerations) applied from given
   times after a trigger (zero-order hold; the last row holds);
 - ``incursion``: the opposite-direction lateral incursion of the paper (two steering pulses,
-  then a straight line), built by a rule from the lateral target (source_data_scenarios.md §2);
+  then a straight line), built by a rule from the lateral target (docs/scenarios.md, "Lateral incursion");
 - ``turn``: a turn through a junction (entry ramp, constant-radius arc, exit ramp, with the
   radius solved so the OV ends on the exit lane's centre line), with an acceleration profile;
 - ``replay``: a recorded control sequence or trajectory from a CSV file with named columns.
@@ -117,7 +117,7 @@ def fired(trigger, t: float, ego: np.ndarray | None, other: np.ndarray | None) -
 class BrakingScript(StrictModel):
     """Drive straight, then ramp the deceleration with a constant jerk and hold it to standstill.
 
-    Released-code rear-end lead (spec/experiments.md §2.3): the jerk phase starts at 0.6 s, so
+    Released-code rear-end lead (docs/model.md §0.5): the jerk phase starts at 0.6 s, so
     the step 0.6 -> 0.8 s applies -2 m/s^2, then -4, then -6 m/s^2 until the lead stops.
     """
 
@@ -138,8 +138,8 @@ class SteeringProfileScript(StrictModel):
     ``omega[i]`` and ``a[i]``; before ``t[0]`` nothing, after the last row its values hold.
 
     ``speed = "keep_progress"`` ignores ``a`` and instead keeps the speed component along the
-    OV's heading at the trigger constant (the paper's incursion OV does this:
-    source_data_scenarios.md §2.2, x-velocity 17.88 m/s throughout).
+    OV's heading at the trigger constant (the paper's incursion OV does this: its Fig. 4
+    Source Data keep the x-velocity at 17.88 m/s throughout).
     """
 
     kind: Literal["steering_profile"] = "steering_profile"
@@ -165,7 +165,7 @@ class SteeringProfileScript(StrictModel):
 INCURSION_PULSE1 = (0.0, 0.5376, 0.9422, 1.0, 0.8963, 0.4546, 0.2018, 0.1314, 0.1054, 0.0225, 0.0)
 """Shape of the first steering pulse: steering angle / its peak at 0.2 s knots over 2.0 s. Mean
 of the area-normalised first pulses of the two published runs (steep Exp_0-case=30, medium
-Exp_1-case=24; source_data_scenarios.md §2.3-2.4), rescaled to peak 1."""
+Exp_1-case=24 of the paper's Fig. 4 Source Data), rescaled to peak 1."""
 INCURSION_PULSE2 = (0.0, 0.1533, 0.4449, 0.7054, 1.0, 0.7893, 0.0)
 """Shape of the second steering pulse (0.2 s knots over 1.2 s), built the same way."""
 
@@ -242,8 +242,8 @@ class ReplayScript(StrictModel):
     kind: Literal["replay"] = "replay"
     file: str = param(..., "-", "scenario", "CSV file (relative paths: to the scenario file, else the working directory)")
     mode: Literal["controls", "states"] = param("controls", "-", "scenario", "what the file records")
-    convention: Literal["forward", "backward"] = param("forward", "-", "Source Data §1.3", "timing of recorded controls")
-    theta_offset: float = param(0.0, "rad", "Source Data §1.3", "added to recorded headings (the Source Data store them relative)")
+    convention: Literal["forward", "backward"] = param("forward", "-", "Source Data (recording conventions)", "timing of recorded controls")
+    theta_offset: float = param(0.0, "rad", "Source Data (recording conventions)", "added to recorded headings (the Source Data store them relative)")
 
     @model_validator(mode="after")
     def _load(self) -> "ReplayScript":

@@ -5,12 +5,12 @@ reference point at the vehicle centre (mid-wheelbase, lf = lr). Control (last ax
 ``a [m/s^2]`` longitudinal acceleration, ``omega [rad/s]`` steering rate. All functions are
 pure ``jax.numpy`` and broadcast over leading axes.
 
-Discretisation (spec/model.md §2.2 leaves it open; our choice, documented in docs/model_choices.md):
+Discretisation (no source gives the authors'; our choice, docs/model.md §0.3 and docs/model_choices.md):
 controls are clipped inside the dynamics (|a| <= a_max, |omega| <= w_max, |delta| <= delta_max),
 no reversing (a_eff = max(a, -v/dt)), speed and steering angle are linear within a step, and
 heading and position use the trapezoid rule. This reproduces the straight-line trapezoid
 x(t+dt) = x + dt (v + v')/2 that the paper's Source Data show exactly
-(spec/source_data_scenarios.md §1.3–1.4).
+(the Fig. 3 front-to-rear traces).
 """
 
 from __future__ import annotations
