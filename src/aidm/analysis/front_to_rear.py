@@ -1,7 +1,7 @@
-"""Measurements of one front-to-rear run (spec/experiments.md §6.1 and §2.1).
+"""Measurements of one front-to-rear run (docs/model.md §7.1–7.4).
 
 Small pure functions of a ``Trace``; each states its definition. Most are the deposit-style
-proxies of the OSF analysis (§6.1 d, e); the paper's own measures (§6.1 a-c) are the
+proxies of the OSF analysis (docs/model.md §7.1, §7.4); the paper's own measures (§7.2–7.3) are the
 piecewise-linear brake response time ``brake_rt_fit``, the fitted deceleration
 ``decel_slope`` (both from one ``speed_fit``, over the first braking phase only) and
 ``inverse_ttc_at_brake``. The paper's I_Delta and I_a use the ``brake_only`` and
@@ -27,20 +27,20 @@ from aidm.agent import layout as L
 from aidm.sim.trace import Trace
 
 ONSET_ACCEL = -0.1
-"""m/s^2: the lead's braking onset is the first step with a_OV below this (§2.3)."""
+"""m/s^2: the lead's braking onset is the first step with a_OV below this (the deposit analysis; docs/model.md §7.1)."""
 PERCEIVED_ACCEL = -0.5
-"""m/s^2: the lead's braking is perceived when the belief mean of a_OV drops below this (§6.1 d)."""
+"""m/s^2: the lead's braking is perceived when the belief mean of a_OV drops below this (the deposit analysis; §7.1)."""
 BRAKE_ACCEL = -1.0
-"""m/s^2: the ego brakes at an executed a_long at or below this (§6.1 d)."""
+"""m/s^2: the ego brakes at an executed a_long at or below this (the deposit analysis; §7.1)."""
 LOOMING_THRESHOLD = 0.00215
 """rad/s: detection threshold phi0 on the looming rate (Paper Table 1)."""
 VEHICLE_WIDTH = 1.72
 """m: vehicle width d (Paper Table 1)."""
 LANE_LINE_Y = 1.825
-"""m: lane line between the ego lane (y = 0) and the left lane (y = 3.65), w / 2 (§2.1)."""
+"""m: lane line between the ego lane (y = 0) and the left lane (y = 3.65), w / 2 (docs/scenarios.md)."""
 STEER_LATERAL = 0.5
 """m: a braking run "also steered" when max |y_ego| after onset reaches this. Our choice: the
-spec leaves the steering threshold of brake_steer_post open (§6.1 e)."""
+deposit's steering threshold of its brake_steer_post class is not reported (docs/model.md §7.4)."""
 VEHICLE_LENGTH = 4.2
 """m: vehicle length of both vehicles (Paper); bumper-to-bumper gap = centre distance - 4.2 m."""
 FIT_RESOLUTION = 0.01
@@ -96,27 +96,27 @@ def replan_times(trace: Trace) -> list[float]:
 
 
 def first_replan_after_onset(trace: Trace) -> float | None:
-    """Time from the lead onset to the first re-plan at or after it [s] (§6.1 d "re-plan
-    onset": the first step at which the executed plan is a new plan, not the extended one)."""
+    """Time from the lead onset to the first re-plan at or after it [s] (the deposit's "re-plan
+    onset", docs/model.md §7.1: the first step at which the executed plan is a new plan, not the extended one)."""
     return _after_onset(trace, lead_onset_step(trace), trace.replanned)
 
 
 def brake_onset(trace: Trace, threshold: float = BRAKE_ACCEL) -> float | None:
     """Time from the lead onset to the first executed a_long <= ``threshold`` (-1 m/s^2) at or
-    after the onset [s] (§6.1 d)."""
+    after the onset [s] (docs/model.md §7.1)."""
     return _after_onset(trace, lead_onset_step(trace), trace.action[:, 0] <= threshold)
 
 
 def min_acceleration_after_onset(trace: Trace) -> float | None:
     """Minimum executed a_long over the steps k >= onset [m/s^2] (Fig. 3e "lowest observed
-    deceleration", §6.1 b)."""
+    deceleration", docs/model.md §7.1)."""
     k = lead_onset_step(trace)
     return None if k is None else float(np.min(trace.action[k:, 0]))
 
 
 def looming_rate(trace: Trace, width: float = VEHICLE_WIDTH) -> np.ndarray:
     """(T,) true looming rate d (v_ego - v_lead) / (dx^2 + d^2 / 4) [rad/s] with dx the
-    centre-to-centre longitudinal distance x_lead - x_ego (model §4.2; straight road)."""
+    centre-to-centre longitudinal distance x_lead - x_ego (docs/model.md §1.1; straight road)."""
     dx = trace.other[:, 0] - trace.ego[:, 0]
     closing = trace.ego[:, 4] - trace.other[:, 4]
     return width * closing / (dx**2 + width**2 / 4)
@@ -134,7 +134,7 @@ def detection_prediction(
 
 @dataclass(frozen=True)
 class SpeedFit:
-    """Continuous two-segment fit of the ego speed over its first braking phase (§6.1 a):
+    """Continuous two-segment fit of the ego speed over its first braking phase (docs/model.md §7.2):
     v(t) = level for t <= breakpoint, level + slope (t - breakpoint) after it, least squares
     over the samples of [window_start, window_end]."""
 
@@ -219,7 +219,7 @@ def two_segment_fit(ts, vs, resolution: float = FIT_RESOLUTION) -> tuple[float, 
 
 
 def speed_fit(trace: Trace, resolution: float = FIT_RESOLUTION, fall_decel: float = FALL_DECEL) -> SpeedFit | None:
-    """The paper's piecewise-linear brake-response fit (Methods; §6.1 a, after Markkula et al.
+    """The paper's piecewise-linear brake-response fit (Paper, Methods: Metrics; docs/model.md §7.2; after Markkula et al.
     2016): the time at which the initial constant speed switches to the first falling
     segment, and that segment's slope (the fitted deceleration).
 
@@ -263,7 +263,7 @@ def decel_slope(trace: Trace) -> float | None:
 
 def inverse_ttc(trace: Trace, time: float, ego_speed: float | None = None, length: float = VEHICLE_LENGTH) -> float | None:
     """max(0, v_ego - v_lead) / dx at ``time`` [1/s], dx the bumper-to-bumper distance
-    x_lead - x_ego - ``length`` (centre distance less half of each 4.2 m vehicle; §6.1 c, our
+    x_lead - x_ego - ``length`` (centre distance less half of each 4.2 m vehicle; docs/model.md §7.3, our
     choice of the open Delta-x definition, as the human line's x uses the gap). States are
     interpolated linearly between the samples bracketing ``time``; ``ego_speed`` replaces the
     interpolated ego speed if given. None when dx <= 0 (the boxes already overlap
@@ -287,7 +287,7 @@ def inverse_ttc_at_brake(trace: Trace, fit: SpeedFit | None = None) -> float | N
 
 
 def outcome(trace: Trace, steer_lateral: float = STEER_LATERAL, lane_line_y: float = LANE_LINE_Y) -> str:
-    """Outcome class of the run (§6.1 e), one of ``OUTCOMES``, decided in this order:
+    """Outcome class of the run (docs/model.md §7.4), one of ``OUTCOMES``, decided in this order:
 
     1. leave_road (the ego body crossed a road edge: ``departed``, i.e. y < -0.965 m or
        y > 4.615 m on the centre) or collision (``collided``), whichever happens first; a

@@ -1,4 +1,4 @@
-"""Measurements of one intersection run (spec/experiments.md §6.3; docs/scenarios.md).
+"""Measurements of one intersection run (docs/model.md §7.5, §7.7; docs/scenarios.md).
 
 - **Onset** (time zero of the RTs): the moment the other vehicle's front bumper crosses its
   stop line (Ziraldo et al.'s definition; data/human/README.md: the human time zero is most

@@ -1,4 +1,4 @@
-"""Measurements of one lateral-incursion run (spec/experiments.md §6.2; docs/scenarios.md).
+"""Measurements of one lateral-incursion run (docs/model.md §7.5–7.6; docs/scenarios.md).
 
 - **Onset**: the incursion trigger, read off the trace: the OV's recorded steering rate
   ``other[k, 6]`` is backward-looking (it produced the state at t_k), so the first step k with

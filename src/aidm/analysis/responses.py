@@ -1,6 +1,6 @@
 """Response times and flags shared by the lateral-incursion and intersection measurements.
 
-Definitions (spec/experiments.md §6.2-6.3, data/human/README.md; docs/scenarios.md):
+Definitions (Paper, Methods: Metrics; docs/model.md §7.5; aidm/data/human/README.md; docs/scenarios.md):
 
 - **Brake time**: the first time the ego's executed longitudinal acceleration falls below
   -1 m/s^2. ``trace.action[k, 0]`` is the acceleration executed over [t_k, t_k + dt]; it is

@@ -1,4 +1,4 @@
-"""Goodness-of-fit statistics of the paper (spec/experiments.md §7), and the paper's metrics
+"""Goodness-of-fit statistics of the paper (Paper, Methods: Metrics; docs/model.md §8), and the paper's metrics
 assembled from per-run summary rows.
 
 Primitives (small pure functions; every stochastic one takes an explicit
@@ -14,7 +14,7 @@ Primitives (small pure functions; every stochastic one takes an explicit
         = (f(x0)^2 + f(x1)^2) / (2 |f(x1) - f(x0)|)        (using r - x0 = |f(x0)| / |alpha|)
 
   The second form is what is computed (no division by a small alpha).
-- ``residual_posterior`` / ``regression_mae``: the regression-residual MAE I of §7.1 —
+- ``residual_posterior`` / ``regression_mae``: the regression-residual MAE I of docs/model.md §8.1 —
   residuals e = y - y_data(x) of the model points inside the support, a Bayesian linear
   regression e = alpha x + beta + eps with eps ~ N(0, sigma_E^2), sigma_E known (the empirical
   SD of the residuals), priors alpha ~ N(0, (sigma_E / (2 sigma_X))^2) and
@@ -27,7 +27,7 @@ Primitives (small pure functions; every stochastic one takes an explicit
 - ``jensen_shannon``: D_JS(P || Q) = KL(P || M) / 2 + KL(Q || M) / 2, M = (P + Q) / 2, the
   *divergence* (not the distance that ``scipy.spatial.distance.jensenshannon`` returns, which is
   its square root), in bits (log base 2, so 0 <= D_JS <= 1) by default. The paper does not
-  state the base (experiments §12 item 6); ``base`` is a parameter.
+  state the base (Methods: Metrics); ``base`` is a parameter.
 - ``wasserstein``: the first-order (earth mover's) distance between two 1-D empirical samples,
   W = int_0^1 |Q_u(p) - Q_v(p)| dp, exact (the two quantile step functions are compared on the
   union of their breakpoints k/n and j/m); batched over leading axes for the bootstrap.
@@ -35,11 +35,12 @@ Primitives (small pure functions; every stochastic one takes an explicit
   resampled with replacement at its own size, independently; mean, SD (ddof = 1) and
   percentile interval of the replicates, and any percentile (the 5th / 95th for box whiskers).
 - ``snr`` / ``meaningful_difference``: SNR = (mean_A - mean_B) / sqrt(sd_A^2 + sd_B^2)
-  (§7.5); |SNR| > 3 counts as a meaningful difference.
+  (Paper, Methods: Statistic significance; docs/model.md §8.5); |SNR| > 3 counts as a
+  meaningful difference.
 
 Paper metrics from summary rows (``front_to_rear_metrics``, ``lateral_incursion_metrics``,
 ``intersection_metrics``) return ``MetricResult`` objects; a metric whose human data are
-missing has ``mean = None`` and a ``reason``. Our choices there (the spec leaves them open):
+missing has ``mean = None`` and a ``reason``. Our choices there (the paper leaves them open; docs/model.md §8.6):
 
 - I_Delta: x = the condition's bumper-to-bumper time gap, y = ``brake_rt_fit``; only the runs
   of outcome ``brake_only`` or ``brake_steer`` (``front_to_rear.FIT_OUTCOMES``) with a fitted
@@ -143,7 +144,7 @@ def residual_posterior(x, e, ddof: int = 0) -> ResidualPosterior:
 
 @dataclass(frozen=True)
 class RegressionMAE:
-    """I of §7.1: ``mean`` and ``sd`` over the posterior samples ``samples`` (n_samples,)."""
+    """I of docs/model.md §8.1: ``mean`` and ``sd`` over the posterior samples ``samples`` (n_samples,)."""
 
     mean: float
     sd: float
@@ -171,7 +172,7 @@ def regression_mae(
     rng: np.random.Generator | int, n_samples: int = N_SAMPLES, ddof: int = 0,
 ) -> RegressionMAE:
     """I of the model points (x, y) against the human line y = intercept + slope x on
-    ``support`` (§7.1). Points with a non-finite coordinate or x outside the support are
+    ``support`` (docs/model.md §8.1). Points with a non-finite coordinate or x outside the support are
     dropped first; raises ValueError if none remain."""
     x = np.asarray(x, dtype=float).ravel()
     y = np.asarray(y, dtype=float).ravel()
@@ -323,7 +324,7 @@ class HasMeanSD(Protocol):
 
 
 def snr(mean_a: float, sd_a: float, mean_b: float, sd_b: float) -> float:
-    """(mean_a - mean_b) / sqrt(sd_a^2 + sd_b^2), assuming independence (§7.5). A zero
+    """(mean_a - mean_b) / sqrt(sd_a^2 + sd_b^2), assuming independence (docs/model.md §8.5). A zero
     denominator gives +-inf for a nonzero difference and nan for none."""
     diff = float(mean_a) - float(mean_b)
     den = float(np.hypot(sd_a, sd_b))

@@ -22,9 +22,9 @@ where the quantity does not occur or is not defined for the scenario):
 - front-to-rear only (``front_to_rear.summary``): ``brake_onset``, ``perception_delay``,
   ``detection_prediction`` (when the true looming rate crosses the threshold, the delay the
   threshold mechanism predicts),
-  ``first_replan_after_onset``, ``min_acceleration`` (the deposit-style proxies, §6.1 d) and
+  ``first_replan_after_onset``, ``min_acceleration`` (the deposit-style proxies, docs/model.md §7.1) and
   ``brake_rt_fit``, ``decel_slope``, ``inverse_ttc_at_brake`` (the paper's piecewise-linear
-  speed fit, §6.1 a-c);
+  speed fit, docs/model.md §7.2–7.3);
 - ``collided`` / ``departed``: the boxes overlapped / the ego left the road at some step.
 """
 
