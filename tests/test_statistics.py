@@ -383,7 +383,8 @@ def test_speed_fit_finds_a_breakpoint_between_samples():
     assert fit.response_time == pytest.approx(0.5, abs=1e-9)
     assert fit.slope == pytest.approx(-5.0, rel=1e-9) and fit.level == pytest.approx(15.0)
     assert fit.sse == pytest.approx(0.0, abs=1e-18)
-    assert fit.window_end == pytest.approx(t[-1])  # minimum speed at the last sample
+    assert fit.window_end == pytest.approx(1.6)  # the ramp's end: the first full step at -5 m/s^2 (1.4-1.6 s),
+    # which is also two steps after the brake onset (1.2 s)
     assert f2r.brake_rt_fit(tr) == pytest.approx(0.5, abs=1e-9)
     assert f2r.decel_slope(tr) == pytest.approx(-5.0)
 
@@ -437,6 +438,21 @@ def test_speed_fit_finds_the_first_falling_segment_whatever_follows(case, breakp
     assert fit.window_end <= breakpoint + (phases[0][0] or 15.0 / -first_decel) + DT + 1e-9, case
 
 
+def test_speed_fit_knee_of_a_fading_hard_brake():
+    """A hard first braking step whose deceleration then fades (a convex speed curve), after the
+    one-step a0 hold: the knee is where the speed leaves its constant value, not a compromise
+    line through the whole braking phase (which put it up to 0.5 s early)."""
+    t = np.arange(40) * DT
+    accel = np.zeros(40)
+    accel[7] = -0.2  # the a0 hold over [1.4, 1.6]
+    accel[8:17] = [-6.74, -5.03, -5.2, -4.09, -4.43, -1.68, -1.2, -1.0, -0.9]
+    v = 10.0 + np.concatenate([[0.0], np.cumsum(accel[:-1] * DT)])
+    v = np.maximum(v, 0.0)
+    fit = f2r.speed_fit(trace_with_speed(v, brake_from=8))
+    assert fit.breakpoint == pytest.approx(1.6, abs=0.02)  # the first braking step starts at 1.6 s
+    assert fit.slope < -5.0
+
+
 def test_speed_fit_agrees_with_pwlf_global_fit():
     """The grid + Brent search finds the least-squares breakpoint that pwlf's global optimiser
     (differential evolution over the continuous breakpoint, a constant then a linear segment)
@@ -462,7 +478,7 @@ def test_speed_fit_ignores_a_noise_dip_before_braking():
     v[5] -= 0.2  # a dip of -1 m/s^2 over one step before the braking starts
     fit = f2r.speed_fit(trace_with_speed(v, brake_from=10))
     assert fit.breakpoint == pytest.approx(1.9, abs=0.05)
-    assert fit.window_end == pytest.approx(t[-1])
+    assert fit.window_end >= 2.4 - 1e-9  # at least two steps after the brake onset, not ended by the dip
 
 
 def test_speed_fit_is_none_without_braking_or_onset():

@@ -129,3 +129,21 @@ def test_lateral_verdicts_on_a_constructed_store(tmp_path):
     assert vs["full, steep: collision share (n=2)"].passed is True  # 0/2, deposit 0
     assert vs["full, shallow: collision share (n=2)"].passed is True  # 0/2 inside Binomial(2, 0.0625)'s 0-1
     assert vs["policies-x10, medium: collision share (n=2)"].passed is True
+
+
+def test_trace_round_trip_through_columns(tmp_path):
+    from aidm.sim.trace import Trace, from_columns, read_parquet
+
+    rng = np.random.default_rng(0)
+    T = 7
+    z = lambda *s: rng.normal(size=(T, *s))  # noqa: E731
+    tr = Trace(t=np.arange(T) * 0.2, ego=z(5), other=z(7), action=z(2), surprise=z(), evidence=z(), replanned=rng.random(T) > 0.5,
+               components_reference=z(8), components_executed=z(8), belief_mean=z(12), belief_sd=z(12),
+               collided=rng.random(T) > 0.5, departed=rng.random(T) > 0.5, predicted_ov_xy=z(3, 4, 2), planned_ego=z(3, 5),
+               meta={"scenario": "x"})
+    cols, meta = read_parquet(tr.to_parquet(tmp_path / "t.parquet"))
+    back = from_columns(cols, meta)
+    for name in ("t", "ego", "other", "action", "surprise", "evidence", "replanned", "components_reference",
+                 "components_executed", "belief_mean", "belief_sd", "collided", "departed"):
+        np.testing.assert_array_equal(getattr(back, name), getattr(tr, name), err_msg=name)
+    assert back.meta["scenario"] == "x"

@@ -51,6 +51,9 @@ falling segment of ``speed_fit`` ends at the first sample after which the speed 
 so (a standstill, creeping, a brake release, the a0 hold before a new braking phase). Our
 choice: half the -1 m/s^2 braking threshold, above the -0.2 m/s^2 pedal hold."""
 
+PEAK_TOLERANCE = 0.05
+"""m/s^2: steps whose deceleration is within this of the largest count as its plateau (``ramp_end``)."""
+
 OUTCOMES = ("leave_road", "collision", "braking_pre", "lane_change", "brake_steer", "brake_only", "none")
 FIT_OUTCOMES = ("brake_only", "brake_steer")
 """Outcome classes whose runs enter I_Delta and I_a (the paper's Fig. 6 points: the deposit has
@@ -142,7 +145,7 @@ class SpeedFit:
     slope: float  # s [m/s^2], the fitted deceleration (negative when braking)
     level: float  # c [m/s]
     window_start: float  # the lead onset [s]
-    window_end: float  # end of the first falling segment [s]
+    window_end: float  # end of the braking ramp within the first falling segment [s]
     sse: float  # sum of squared residuals [(m/s)^2]
 
     @property
@@ -172,6 +175,27 @@ def first_braking_window(t, v, start: int, anchor: int | None = None, fall_decel
     # sample k_stop is usually off the falling line (a standstill clamped at 0, a released
     # brake) and would pull the fit; it is left out while the segment keeps two samples.
     return start, (k_stop - 1 if k_stop - 1 > k_fall else k_stop)
+
+
+def ramp_end(t, v, k_brake: int, k_phase_end: int, min_steps: int = 2) -> int:
+    """End sample of the braking ramp: the sample after the step of largest deceleration
+    (v_k - v_{k+1}) / dt among the steps k_brake .. k_phase_end - 1 (the earliest step within
+    ``PEAK_TOLERANCE`` of the largest, so a constant deceleration ends at its first step), and
+    at least ``min_steps`` samples after ``k_brake`` so that the line has two samples to rest
+    on; never past the phase end unless the phase is that short, never past the last sample.
+
+    Markkula et al. (2016) describe a brake response as its onset and a ramp of deceleration up
+    to its maximum; fitting the "constant, then falling" line up to that maximum keeps the
+    line's knee where the speed leaves its constant value. A window over the whole braking
+    phase does not: after a hard first step the deceleration fades, the speed curve is convex,
+    and the best single line meets the constant level up to 0.5 s before the speed has changed
+    at all (measured on our runs, docs/model_choices.md)."""
+    t, v = np.asarray(t, dtype=float), np.asarray(v, dtype=float)
+    dec = (v[:-1] - v[1:]) / np.diff(t)
+    last = max(k_phase_end, k_brake + 1)
+    seg = dec[k_brake:last]
+    k_peak = k_brake + int(np.argmax(seg >= seg.max() - PEAK_TOLERANCE))  # a plateau's first step, not rounding's pick
+    return int(min(max(k_peak + 1, k_brake + min_steps), len(v) - 1))
 
 
 def two_segment_fit(ts, vs, resolution: float = FIT_RESOLUTION) -> tuple[float, float, float, float]:
@@ -223,10 +247,11 @@ def speed_fit(trace: Trace, resolution: float = FIT_RESOLUTION, fall_decel: floa
     2016): the time at which the initial constant speed switches to the first falling
     segment, and that segment's slope (the fitted deceleration).
 
-    Window: from the lead onset sample to the end of the first falling speed segment
+    Window: from the lead onset sample to the end of the braking ramp (``ramp_end``: the sample
+    after the step of largest deceleration) within the first falling speed segment
     (``first_braking_window``), so whatever follows the first braking (a stop and creeping, a
     brake release, a lane change, a second braking phase) does not enter the fit; then
-    ``two_segment_fit`` over the window. None when there is no lead onset, the ego never
+    ``two_segment_fit`` over the window. The slope is the ramp's fitted deceleration. None when there is no lead onset, the ego never
     brakes at or after it (``brake_onset`` is None: steering-only runs are excluded from the RT
     comparison, Paper), the speed never falls, the window has fewer than 3 samples, or the
     best fit has no falling segment (slope >= 0).
@@ -242,7 +267,7 @@ def speed_fit(trace: Trace, resolution: float = FIT_RESOLUTION, fall_decel: floa
     window = first_braking_window(t, v, k0, k_brake, fall_decel)
     if window is None or window[1] - window[0] < 2:
         return None
-    k_start, k_end = window
+    k_start, k_end = window[0], ramp_end(t, v, k_brake, window[1])
     tb, slope, level, sse = two_segment_fit(t[k_start:k_end + 1], v[k_start:k_end + 1], resolution)
     if not slope < 0:
         return None

@@ -52,7 +52,8 @@ from aidm.analysis import human, source_data, statistics
 from aidm.experiments.expand import Run, expand
 from aidm.experiments.spec import LoadedSpec, parse_spec
 from aidm.experiments.store import Store
-from aidm.sim.trace import read_parquet
+from aidm.analysis.summaries import summarise
+from aidm.sim.trace import from_columns, read_parquet
 
 SECTIONS = ("evidence", "front-to-rear", "lateral-incursion", "intersection", "benign", "statistics")
 """What ``--only`` can name (``statistics`` uses the runs of the three conflict sections)."""
@@ -173,14 +174,21 @@ class _Stored:
         return cols
 
 
-def _stored(store: Store, runs: Iterable[Run]) -> list[_Stored]:
+def _stored(store: Store, runs: Iterable[Run], remeasure: bool = True) -> list[_Stored]:
+    """The finished runs of ``runs`` with their summary rows. With ``remeasure`` the
+    measurements are recomputed from the stored trace with the current analysis code (a store
+    keeps the row its run wrote; the measurement definitions may have changed since)."""
     done = store.done_keys()
     out = []
     for r in runs:
         if r.run_key in done:
             row = store.read_summary(r.run_key)
             if row.get("status") == "ok":
-                out.append(_Stored(r, row, store))
+                item = _Stored(r, row, store)
+                if remeasure and store.trace_path(r.run_key).exists():
+                    cols, meta = read_parquet(store.trace_path(r.run_key))
+                    item.row = {**row, **summarise(from_columns(cols, meta), r.scenario)}
+                out.append(item)
     return out
 
 

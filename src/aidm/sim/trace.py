@@ -124,3 +124,27 @@ def read_parquet(path: str | os.PathLike) -> tuple[dict[str, np.ndarray], dict[s
     meta = json.loads(md.get(b"aidm.meta", b"{}"))
     meta["units"] = json.loads(md.get(b"aidm.units", b"{}"))
     return {c: table.column(c).to_numpy(zero_copy_only=False) for c in table.column_names}, meta
+
+
+def from_columns(cols: dict[str, np.ndarray], meta: dict[str, Any] | None = None) -> Trace:
+    """The ``Trace`` of the columns of ``Trace.columns()`` (e.g. ``read_parquet``'s), for
+    measuring a stored run again with the current analysis code. Predicted particles and
+    planned trajectories are not in the columns: they come back as (T, 1, 1, 2) and (T, 1, 5)
+    zeros unless the file holds them (``to_parquet(particles=True)``; then not restored)."""
+    f = lambda name: np.asarray(cols[name], dtype=float)  # noqa: E731
+    T = len(cols["t"])
+    ego = np.stack([f(f"ego_{n}") for n in STATE_NAMES], axis=1)
+    other = np.stack([f(f"other_{n}") for n in STATE_NAMES + ("a", "omega")], axis=1)
+    action = np.stack([f("ego_a"), f("ego_omega")], axis=1)
+    names = [f"ego_{n}" for n in STATE_NAMES] + [f"other_{n}" for n in STATE_NAMES + ("a", "omega")]
+    return Trace(
+        t=f("t"), ego=ego, other=other, action=action, surprise=f("surprise"), evidence=f("evidence"),
+        replanned=np.asarray(cols["replanned"], dtype=bool),
+        components_reference=np.stack([f(f"pragmatic_ref_{c}") for c in COMPONENTS], axis=1),
+        components_executed=np.stack([f(f"pragmatic_{c}") for c in COMPONENTS], axis=1),
+        belief_mean=np.stack([f(f"belief_mean_{n}") for n in names], axis=1),
+        belief_sd=np.stack([f(f"belief_sd_{n}") for n in names], axis=1),
+        collided=np.asarray(cols["collided"], dtype=bool), departed=np.asarray(cols["departed"], dtype=bool),
+        predicted_ov_xy=np.zeros((T, 1, 1, 2)), planned_ego=np.zeros((T, 1, 5)),
+        meta=dict(meta or {}),
+    )
