@@ -420,7 +420,7 @@ def simulate_front_to_rear(
     steps: int = typer.Option(60, min=1, help="number of 0.2 s steps to simulate (60 = the paper's 12 s)"),
     particles: bool = typer.Option(False, "--particles", help="also store the predicted OV particles and planned ego trajectory per step in the Parquet file"),
 ) -> None:
-    """Lead vehicle braking at -6 m/s² (spec/experiments.md §2); writes <out>/<name>.parquet, .png, .json."""
+    """Lead vehicle braking at -6 m/s² (docs/scenarios.md); writes <out>/<name>.parquet, .png, .json."""
     from aidm.analysis.front_to_rear import step_timing, summary
     from aidm.sim import run
     from aidm.viz.figures import plot_run
@@ -516,7 +516,7 @@ def _simulate_scenario(command: str, *, variant: str | None = None, speed: float
 
 @simulate_app.command("lateral-incursion")
 def simulate_lateral_incursion(
-    variant: str = typer.Option("medium", help="scenario variant: steep, medium or shallow (spec/experiments.md §3)"),
+    variant: str = typer.Option("medium", help="scenario variant: steep, medium or shallow (docs/scenarios.md)"),
     seed: int = typer.Option(0, min=0, help=_SEED_HELP),
     ablation: Optional[str] = typer.Option(None, help=_ABLATION_HELP),
     preset: Optional[str] = typer.Option(None, help="parameter preset: published or documented (default: published)"),

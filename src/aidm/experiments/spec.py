@@ -194,7 +194,7 @@ class ParamSet(_Strict):
 class Sweep(_Strict):
     """One-at-a-time grid over one parameter: one parameter set per value, labelled
     ``<param>=<value>``. ``scale_with`` lists parameters scaled by the same factor
-    (value / resolved default), e.g. sigma_omega,0 along with sigma_a,0 (experiments §9)."""
+    (value / resolved default), e.g. sigma_omega,0 along with sigma_a,0 (the paper's sensitivity convention, docs/experiments.md)."""
 
     param: str
     values: list[Scalar] = Field(min_length=1)

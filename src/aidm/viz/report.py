@@ -11,13 +11,14 @@ Contents:
 - the reproduction table: for every fit metric of the paper (``statistics.METRICS``) and a set
   of descriptive measures (outcome shares, median response times), per variant our value
   +- SD (posterior SD for I, bootstrap SD otherwise), the human reference, and the
-  replication target of spec/experiments.md §10 (the deposit tables shipped in
-  ``aidm/data/targets``; the paper's statements where it gives no number). A cell of an
-  ablation whose difference from the full model has |SNR| > 3 (§7.5) is marked. Where a human
-  number is missing the row says so (``human.MISSING``) instead of showing one;
+  replication target (the deposit tables shipped in ``aidm/data/targets``; the paper's
+  statements where it gives no number). A cell of an ablation whose difference from the full
+  model has |SNR| > 3 (docs/model.md §8.5) is marked. Where a human number is missing the row
+  says so (``human.MISSING``) instead of showing one;
 - the figures of ``aidm.viz.experiment_figures`` (full model; ablation grid; sensitivity box
   plots when the store has non-default parameter sets);
-- the front-to-rear conditions of the full model beside the deposit's (§10.2);
+- the front-to-rear conditions of the full model beside the deposit's
+  (``aidm/data/targets/front_to_rear_baseline.csv``);
 - run counts per scenario, variant and parameter set, and every failed run with its error;
 - the package version(s) and the resolved configuration(s) that produced the runs;
 - the provenance of the human data and the definitions used.
@@ -54,8 +55,8 @@ from aidm.viz import experiment_figures as F
 DEFAULT_PARAM_SET = "default"
 BASE_VARIANT = "full"
 DEPOSIT_AGGREGATES = {"brake_onset_median": 1.20, "replan_median": 0.80}
-"""s: medians over the 896 deposited front-to-rear baseline runs (spec/experiments.md §10.2
-"Aggregates"); not derivable from the per-condition table."""
+"""s: medians over the 896 deposited front-to-rear baseline runs (the review's aggregates
+of the deposit); not derivable from the per-condition table."""
 MAX_FAILURES_SHOWN = 200
 MAX_CONFIGS_SHOWN = 30
 
