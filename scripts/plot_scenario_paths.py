@@ -4,8 +4,8 @@ intersection turns, against the paper's Source Data example runs.
     .venv/bin/python scripts/plot_scenario_paths.py [--out docs/figures/incursion_paths.png]
 
 The world is stepped alone (zero ego action), so the paths are the scripts' own; the dots are
-the published positions (source_data_scenarios.md §2.3-2.4, §3.3-3.4). Prints the largest
-position errors.
+the published positions (the Fig. 4 and Fig. 5 Source Data runs,
+``aidm.world.scenarios_lib.REFERENCE_PATHS``). Prints the largest position errors.
 """
 
 from __future__ import annotations

@@ -3,7 +3,7 @@
     python scripts/prediction_fan.py --seeds 8 [--set prediction.norm_projection=held-steering-angle] [--ablation no-norms]
     python scripts/prediction_fan.py --kinematics
 
-Two snapshots of the paper's Source Data (spec/source_data_scenarios.md §2.6 and §3.5):
+Two snapshots of the paper's Source Data (the predicted particles of Figs. 4b and 5a):
 - **Fig 4b**, medium lateral incursion at t = 5.0 s (the OV already deep in the ego lane, so the
   trust cap makes the tournament near-uniform and the fan is the prediction kinematics alone).
   Printed: the OV's predicted x (mean, sd, range), y (sd, range) and the share of particles
@@ -13,9 +13,9 @@ Two snapshots of the paper's Source Data (spec/source_data_scenarios.md §2.6 an
   how many of the N particles stop or crawl (predicted path over 5.8 s shorter than 10 / 16 m);
   the deposit: "about 8-10 of the 75".
 
-- **Kinematics alone** (``--kinematics``): the OV's control random walk of spec/model.md §6.2 without
+- **Kinematics alone** (``--kinematics``): the OV's control random walk of docs/model.md §3.1 without
   norms, from a straight-driving OV at 17.88 m/s, 20 000 particles in plain NumPy, with the
-  steering *rate* walking (the spec's reading, held by the model) and, for comparison, with the
+  steering *rate* walking (the model's reading) and, for comparison, with the
   steering *angle* walking (iid steering-rate noise; no source), at the Fig 4b horizons.
 
 The deposit's figures are one run (case 24 and case 0) of 75 particles; ours are given per
@@ -30,7 +30,7 @@ import numpy as np
 
 from _common import parse_sets
 
-# Deposit, Fig 4b (source_data_scenarios.md §2.6): +1.0 s, +2.0 s, +5.8 s.
+# Deposit, Fig 4b (the Source Data's predicted particles, Exp_1-case=24): +1.0 s, +2.0 s, +5.8 s.
 DEPOSIT_4B = {
     "+1.0 s": {"x_mean": 95.61, "x_sd": 0.51, "x_range": (94.15, 96.68), "y_sd": 1.50, "y_range": (-3.74, 2.47)},
     "+2.0 s": {"x_mean": 79.57, "x_sd": 2.83, "x_range": (73.12, 85.55), "y_sd": 7.97, "y_range": (-15.9, 12.5)},

@@ -68,7 +68,7 @@ def spec_from(text: str, tmp_path: Path | None = None):
 
 def test_paper_spec_is_the_published_evaluation():
     runs = expand(load_spec("paper"))
-    assert len(runs) == 10_432  # experiments §11.1
+    assert len(runs) == 10_432  # the paper's runs (docs/experiments.md, shipped specifications)
     blocks = count_by(runs, "block")
     assert blocks == {("front-to-rear",): 7168, ("lateral-incursion",): 1728, ("intersection",): 1536}
     ablations = {"full", "no-evidence-accumulation", "no-prediction-noise", "no-pedal-constraints", "no-looming",

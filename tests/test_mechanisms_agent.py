@@ -1,8 +1,8 @@
 """Mechanisms of the driver (aidm.agent), each tested in isolation.
 
-Spec: spec/model.md §4 (observation model, looming threshold), §5 (belief), §6 (tournament),
-§7 (CEM, pedal constraints; published values from spec/source_data_scenarios.md §4.3), §8
-(preferences, epistemic value), §9 (evidence accumulation). Shapes are kept small: JAX
+Model: docs/model.md §1 (observation model, looming threshold), §2 (belief), §3 (tournament),
+§5 (CEM, pedal constraints; published values from the paper's Source Data), §4
+(preferences, epistemic value), §6 (evidence accumulation). Shapes are kept small: JAX
 compilation dominates the run time.
 """
 
@@ -167,7 +167,7 @@ def test_bundle_missing_attribute_is_attribute_error(num_published):
 
 
 # ==============================================================================================
-# Looming perception (spec/model.md §4.2, §4.4)
+# Looming perception (docs/model.md §1.2, §1.5)
 # ==============================================================================================
 
 _looming = jax.jit(looming)
@@ -188,7 +188,7 @@ def test_looming_rates_match_finite_differences(lon0, vc0, ac):
     fd_ddphi = (dphi[2] - dphi[0]) / (2 * h)
     assert dphi[1] == pytest.approx(fd_dphi, rel=1e-5, abs=1e-9)
     assert ddphi[1] == pytest.approx(fd_ddphi, rel=1e-5, abs=1e-8)
-    # closed forms of spec §4.2
+    # closed forms of docs/model.md §1.2
     den = lon0**2 + D_WIDTH**2 / 4
     assert phi[1] == pytest.approx(2 * math.atan(D_WIDTH / (2 * lon0)), rel=1e-14)
     assert dphi[1] == pytest.approx(D_WIDTH * vc0 / den, rel=1e-12, abs=1e-15)
@@ -310,7 +310,7 @@ def test_state_layout_when_looming_off_or_not_applicable(num_published):
 
 def test_perception_delay_front_to_rear_15ms_gap_1p5(num_published, f2r):
     """Detection is the first step with v_c > phi0 (dx^2 + d^2/4)/d, centre-to-centre dx
-    (spec/model.md §4.2, §5.5); at 15 m/s, 1.5 s gap that is t = 1.0 s (0.2 s after onset)."""
+    (docs/model.md §1.1, §1.5; the review's check on the deposit); at 15 m/s, 1.5 s gap that is t = 1.0 s (0.2 s after onset)."""
     world = World(f2r)
     s = world.reset()
     true_step, perceived_step = None, None
@@ -335,7 +335,7 @@ def test_perception_delay_front_to_rear_15ms_gap_1p5(num_published, f2r):
 
 
 # ==============================================================================================
-# Pragmatic value (spec/model.md §8.3): every component has maximum 0
+# Pragmatic value (docs/model.md §4): every component has maximum 0
 # ==============================================================================================
 
 H_P, N_P, M_P = 6, 4, 3  # horizon, particles, policies of the pragmatic tests (one compilation)
@@ -480,7 +480,7 @@ def test_published_safety_term_same_case_is_a_cost(pragmatic_published, num_publ
 
 
 # ==============================================================================================
-# Pedal constraints (spec/model.md §7.5; published values spec/source_data_scenarios.md §4.3)
+# Pedal constraints (docs/model.md §5.5-5.6; published values from the paper's Source Data)
 # ==============================================================================================
 
 H_PED = 12
@@ -585,7 +585,7 @@ def test_pedal_projection_source_data_examples(num_published):
 
 
 # ==============================================================================================
-# Tournament (spec/model.md §6.2)
+# Tournament (docs/model.md §3.2)
 # ==============================================================================================
 
 P_TOUR = 2000
@@ -662,7 +662,7 @@ def test_tournament_bias_disappears_when_current_state_violates(transitions, num
 
 
 # ==============================================================================================
-# Belief (spec/model.md §3.2, §5)
+# Belief (docs/model.md §2)
 # ==============================================================================================
 
 N_BEL = 16
@@ -715,7 +715,7 @@ def test_belief_ego_dimensions_stay_degenerate(belief_run):
 
 
 # ==============================================================================================
-# CEM (spec/model.md §7.3-7.4) on a toy cost
+# CEM (docs/model.md §5.2-5.4) on a toy cost
 # ==============================================================================================
 
 H_CEM = 5
@@ -799,7 +799,7 @@ def test_cem_returns_and_refits_on_projected_decisions(num_published):
 
 
 # ==============================================================================================
-# Evidence accumulation (spec/model.md §9) and the driver
+# Evidence accumulation (docs/model.md §6) and the driver
 # ==============================================================================================
 
 
@@ -947,7 +947,7 @@ def test_driver_state_types_stable_across_steps(tiny_driver, tools, f2r):
 
 
 # ==============================================================================================
-# Epistemic value (spec/model.md §8.4)
+# Epistemic value (docs/model.md §4.12)
 # ==============================================================================================
 
 

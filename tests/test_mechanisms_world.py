@@ -1,7 +1,7 @@
 """Mechanisms of the generative process (aidm.world): bicycle, scripts, collisions, road, scenarios.
 
-Spec: spec/model.md §2 (vehicle dynamics, road, other vehicle) and spec/source_data_scenarios.md
-§1.3-1.4, §4 (trapezoid rule and the lead braking trace of the paper's Fig. 3a Source Data).
+Model: docs/model.md §0.3-0.5 (vehicle dynamics, road, other vehicle), checked against the
+paper's Fig. 3a Source Data (trapezoid rule and the lead braking trace).
 """
 
 from __future__ import annotations
@@ -45,7 +45,7 @@ def step(state, control):
 
 
 # ----------------------------------------------------------------------------------------------
-# Bicycle model (spec/model.md §2.2)
+# Bicycle model (docs/model.md §0.3)
 # ----------------------------------------------------------------------------------------------
 
 
@@ -139,7 +139,7 @@ def test_constant_steering_angle_follows_a_circle():
 
 
 # ----------------------------------------------------------------------------------------------
-# Lead braking script in the World (spec/model.md §2.5, spec/source_data_scenarios.md §4)
+# Lead braking script in the World (docs/model.md §0.5; the paper's Fig. 3 Source Data)
 # ----------------------------------------------------------------------------------------------
 
 
@@ -181,7 +181,7 @@ def test_world_lead_braking_profile_standstill_no_reversing():
 
 
 def test_world_lead_trace_matches_fig3a_source_data():
-    # spec/source_data_scenarios.md §4.2, Fig. 3a (15 m/s, 45 m bumper gap = 3.0 s): lead x, v.
+    # the paper's Fig. 3a Source Data (15 m/s, 45 m bumper gap = 3.0 s): lead x, v.
     sd = {0.8: (14.6, 61.16), 1.0: (13.8, 64.0), 1.2: (12.6, 66.64), 1.4: (11.4, 69.04), 2.0: (7.8, 74.8),
           3.0: (1.8, 79.6), 3.2: (0.6, 79.84), 3.4: (0.0, 79.9), 5.0: (0.0, 79.9)}
     world = World(front_to_rear(15.0, 3.0))
@@ -320,7 +320,7 @@ def test_world_collided_uses_true_boxes(f2r):
 
 
 # ----------------------------------------------------------------------------------------------
-# Road (spec/model.md §2.3) and the front-to-rear scenario
+# Road (docs/model.md §0.4) and the front-to-rear scenario
 # ----------------------------------------------------------------------------------------------
 
 

@@ -154,7 +154,7 @@ def test_report_is_self_contained_and_complete(built):
     # missing human numbers are said, not invented
     assert "n/a: " + S.NO_LATERAL_COUNTS in text  # in the table cells
     assert html.escape(human.MISSING["lateral_incursion_outcome_counts"]) in text  # the human column and the data section
-    # targets of §10: the deposit's front-to-rear collision rate and medium-incursion share
+    # targets (aidm/data/targets): the deposit's front-to-rear collision rate and medium-incursion share
     assert "7.3 %" in text and "82.8 %" in text
     # configuration, version, counts and the failure (escaped)
     assert "package version(s) of the runs" in text and "0.1.0" in text

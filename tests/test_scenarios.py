@@ -1,7 +1,7 @@
 """Scenario description, the paper's scenarios and the TOML loader (no driver runs).
 
 The world is stepped alone with a zero ego action; the other vehicle's paths are compared
-with the paper's Source Data example runs (spec/source_data_scenarios.md §2-§3).
+with the paper's Source Data example runs (Figs. 4-5; docs/scenarios.md).
 """
 
 from __future__ import annotations

@@ -36,7 +36,7 @@ def test_line_mae_hand_worked(alpha, beta, x0, x1, expected):
 
 
 def spec_form(alpha, beta, x0, x1):
-    """The form of spec/experiments.md §7.1, with the root r = -beta / alpha."""
+    """The two-triangle form of I (docs/model.md §8.1), with the root r = -beta / alpha."""
     f0, f1 = alpha * x0 + beta, alpha * x1 + beta
     if f0 * f1 >= 0:
         return abs(alpha * (x0 + x1) / 2 + beta)
