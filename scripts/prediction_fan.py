@@ -49,7 +49,7 @@ def _run(name, kwargs, t_snap, overrides, seed, ablation):
     n = int(round(t_snap / sc.dt)) + 1
     sc = sc.model_copy(update={"n_steps": n})
     params = resolve("published", ablation, overrides=overrides, scenario_overrides=sc.driver_overrides)
-    # the seed of the same repetition in scripts/scenario_acceptance.py
+    # the seed of the same repetition in every sweep and in ``aidm validate`` (aidm.seeding.run_seed)
     tr = run(sc, params, seed=run_seed(sc.name, kwargs, ablation, seed))
     k = int(np.argmin(np.abs(tr.t - t_snap)))
     return tr.predicted_ov_xy[k], tr.other[k, :2], sc.dt  # (H, N, 2), (2,)
@@ -91,7 +91,7 @@ def kinematics(n=20_000, v0=17.88, sd_a=0.6, sd_w=0.0915, seed=0):
     (mean, sd) and lateral sd at +1.0, +2.0, +5.8 s. Bicycle as aidm.world.vehicle (L = 4.2 m,
     reference point mid-wheelbase, |delta| <= pi/4, |a| <= 8, no reversing, trapezoid rule)."""
     dt, lr, delta_max, a_max, w_max = 0.2, 2.1, np.pi / 4, 8.0, 1.22
-    print("### Kinematics alone (spec §6.2 random walk, no norms; NumPy, 20 000 particles)\n")
+    print("### Kinematics alone (the tournament's random walk, docs/model.md §3.1, no norms; NumPy, 20 000 particles)\n")
     print("| walk | horizon | progress mean | progress sd | y sd |")
     print("|---|---|---|---|---|")
     for walk in ("steering rate (spec)", "steering angle (iid rate)"):
