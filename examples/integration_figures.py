@@ -22,7 +22,7 @@ from pathlib import Path
 
 import numpy as np
 
-os.environ.setdefault("SDL_VIDEODRIVER", "dummy")  # highway-env renders off-screen
+os.environ.setdefault("OFFSCREEN_RENDERING", "1")  # highway-env draws without a window
 
 TINY = {
     "belief": {"n_particles": 8},
@@ -52,15 +52,16 @@ def highway_braking(out: Path, overrides: dict | None, speed: float = 20.0, gap:
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         env = gymnasium.make("highway-v0", render_mode="rgb_array",
-                             config={"vehicles_count": 0, "policy_frequency": 5, "duration": seconds, "lanes_count": 3,
-                                     "screen_width": 900, "screen_height": 160, "scaling": 4.0})
+                             config={"vehicles_count": 0, "policy_frequency": 5, "duration": seconds, "lanes_count": 3, "initial_lane_id": 0,
+                                     "screen_width": 900, "screen_height": 120, "scaling": 6.0, "offscreen_rendering": True})
         env.reset(seed=0)
     base = env.unwrapped
     road, me = base.road, base.vehicle
-    lane = road.network.get_lane(("0", "1", (me.lane_index[2] + 1) % 3))  # the lane beside the controlled vehicle
-    x0 = me.position[0] + 30.0
+    lane = road.network.get_lane(("0", "1", 2))  # the rightmost lane (the controlled vehicle drives in the leftmost)
+    x0 = me.position[0] + 150.0  # well ahead of the controlled vehicle (the driver does not perceive it: one vehicle)
     driver = cls(road, lane.position(x0, 0.0), 0.0, speed, seed=seed)
     lead = BrakingVehicle(road, lane.position(x0 + speed * gap + BrakingVehicle.LENGTH, 0.0), 0.0, speed)
+    driver.color, lead.color = (40, 110, 220), (120, 120, 120)  # highway-env draws vehicle.color
     road.vehicles += [driver, lead]
     frames, t, speeds = [], [], []
     with warnings.catch_warnings():
@@ -70,7 +71,7 @@ def highway_braking(out: Path, overrides: dict | None, speed: float = 20.0, gap:
         for k in range(int(round(seconds * 5))):
             t.append(k * 0.2)
             speeds.append((driver.speed, lead.speed))
-            if k in (5, 12):
+            if k in (10, 20):
                 frames.append((k * 0.2, env.render()))
             env.step(1)  # the controlled vehicle: IDLE
     t, speeds = np.array(t), np.array(speeds)
@@ -92,7 +93,7 @@ def highway_braking(out: Path, overrides: dict | None, speed: float = 20.0, gap:
         ax = fig.add_subplot(gs[i])
         ax.imshow(img)
         ax.set_axis_off()
-        ax.set_title(f"highway-v0 at t = {tf:.1f} s (camera on the AIDMVehicle, green: controlled vehicle)", fontsize=8)
+        ax.set_title(f"highway-v0 at t = {tf:.1f} s (blue: AIDMVehicle, grey: braking lead)", fontsize=8)
     ax = fig.add_subplot(gs[2])
     ax.plot(t, speeds[:, 1], color="0.4", label="lead (highway-env)")
     ax.plot(t, speeds[:, 0], color="C0", label="AIDMVehicle (highway-env, 15 Hz)")

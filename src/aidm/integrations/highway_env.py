@@ -23,8 +23,9 @@ What it does, per highway-env simulation step (``act()`` then ``step(dt)``):
 
 Attention (the model attends to ONE other vehicle): the nearest vehicle ahead (centre
 ahead, within ``ATTENTION_RANGE``) whose centre is in the AIDMVehicle's current lane, or
-whose lateral motion brings its centre into that lane within ``CONFLICT_HORIZON`` while
-still ahead (a cut-in). With no such vehicle it attends to a phantom vehicle
+whose body is laterally within ``PATH_MARGIN`` of its own (in its path, e.g. the vehicle it
+is steering around), or whose lateral motion brings its centre into that lane within
+``CONFLICT_HORIZON`` while still ahead (a cut-in). With no such vehicle it attends to a phantom vehicle
 ``PHANTOM_DISTANCE`` ahead in its lane at its own speed (no conflict). When the attended
 vehicle changes, the driver's belief about the other vehicle is rebuilt from its first look
 at the new one (``HumanDriver.attend``). Vehicles behind, beside or in other lanes without
@@ -76,6 +77,9 @@ ATTENTION_RANGE = 200.0
 CONFLICT_HORIZON = 3.0
 """s: a vehicle whose centre enters the AIDMVehicle's lane within this time (constant lateral
 speed) while still ahead is on a conflicting path (a cut-in)."""
+PATH_MARGIN = 0.3
+"""m: a vehicle ahead whose body comes laterally within this of the AIDMVehicle's body is in
+its path (whichever lane either is in: e.g. the vehicle it is steering around)."""
 PHANTOM_DISTANCE = 200.0
 """m: with no vehicle to attend to, the driver sees a phantom vehicle this far ahead."""
 _ALIGNED = 1e-6
@@ -160,8 +164,9 @@ def road_description(road: Any, sign: int = 1, vehicle_width: float = Vehicle.WI
 
 def attended_vehicle(ego: Any, ego_state: VehicleState, frame: Any, road: RoadDescription, current: Any = None) -> Any:
     """The vehicle of ``ego.road`` that ``ego`` attends to, or None (module doc): the nearest
-    one ahead in its lane or cutting into it. ``ego_state`` is ``ego``'s state in the driver
-    frame ``frame``."""
+    one ahead in its lane, in its path or cutting into its lane. ``ego_state`` is ``ego``'s
+    state in the driver frame ``frame``; ``current`` (the vehicle attended so far) is kept
+    for the interface."""
     lanes = np.array([lane.centre_y for lane in road.road.lanes])
     w = road.road.lane_width
     lane_y = float(lanes[np.argmin(np.abs(lanes - ego_state.y))])
@@ -174,7 +179,7 @@ def attended_vehicle(ego: Any, ego_state: VehicleState, frame: Any, road: RoadDe
         if not 0.0 < dx < ATTENTION_RANGE or dx >= best_dx:
             continue
         lat = y - lane_y
-        hit = abs(lat) < w / 2
+        hit = abs(lat) < w / 2 or abs(y - ego_state.y) < (float(ego.WIDTH) + float(v.WIDTH)) / 2 + PATH_MARGIN
         if not hit:
             th = frame.heading(v.heading)
             vy = float(v.speed) * math.sin(th)
@@ -182,8 +187,6 @@ def attended_vehicle(ego: Any, ego_state: VehicleState, frame: Any, road: RoadDe
                 t_in = (abs(lat) - w / 2) / abs(vy)
                 closing = float(v.speed) * math.cos(th) - ego_state.speed
                 hit = t_in <= CONFLICT_HORIZON and dx + closing * t_in > 0
-        if not hit and v is current:
-            hit = abs(lat) < w / 2 + Vehicle.WIDTH / 2  # hold on to it while it is still partly in the lane
         if hit:
             best, best_dx = v, dx
     return best
