@@ -12,7 +12,8 @@ In one process, on one machine:
    three other vehicles nearest the controlled one, ``replace_vehicles``): a warm-up episode
    (compiles the driver for highway-v0's road; its time is reported as compile), then a
    measured episode with another seed, its wall time against the 40 s simulated; and the
-   same episode without AIDMVehicles for reference. The controlled vehicle keeps its
+   same episode without AIDMVehicles, and with the driver steps on the main thread
+   (``AIDMVehicle.PARALLEL = False``), for reference. The controlled vehicle keeps its
    distance (SLOWER when the vehicle ahead in its lane is within 2 s, else IDLE) so the
    episode runs its 40 steps.
 
@@ -74,16 +75,19 @@ def _keep_distance(env) -> int:
     return 1
 
 
-def highway_episode(n_aidm: int, seed: int, steps: int = 40) -> dict:
+def highway_episode(n_aidm: int, seed: int, steps: int = 40, parallel: bool = True) -> dict:
     import gymnasium
 
     from aidm.integrations.highway_env import AIDMVehicle, replace_vehicles
+
+    cls = AIDMVehicle if parallel else AIDMVehicle.configure("SerialAIDMVehicle")
+    cls.PARALLEL = parallel
 
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         env = gymnasium.make("highway-v0")
         env.reset(seed=seed)
-    vehicles = replace_vehicles(env, n_aidm, AIDMVehicle) if n_aidm else []
+    vehicles = replace_vehicles(env, n_aidm, cls) if n_aidm else []
     cfg = env.unwrapped.config
     t0 = time.perf_counter()
     done_steps = 0
@@ -100,7 +104,7 @@ def highway_episode(n_aidm: int, seed: int, steps: int = 40) -> dict:
     simulated = done_steps / cfg["policy_frequency"]
     calls = sum(len(v.aidm_log) for v in vehicles)
     walls = [e["wall_s"] for v in vehicles for e in v.aidm_log]
-    return {"policy_steps": done_steps, "simulated_s": simulated, "wall_s": wall, "real_time_factor": simulated / wall,
+    return {"parallel_driver_steps": parallel, "policy_steps": done_steps, "simulated_s": simulated, "wall_s": wall, "real_time_factor": simulated / wall,
             "controlled_vehicle_crashed": crashed, "aidm_vehicles": n_aidm, "driver_calls": calls,
             "simulation_frequency": cfg["simulation_frequency"], "vehicles": len(env.unwrapped.road.vehicles),
             "driver_step_median_s": statistics.median(walls) if walls else None,
@@ -135,8 +139,8 @@ def main(argv: list[str] | None = None) -> int:
         warm = highway_episode(3, seed=1, steps=3)
         out["highway_warmup"] = {**warm, "wall_s_including_compile": time.perf_counter() - t0}
         print(f"highway-v0 warm-up (compile): {out['highway_warmup']['wall_s_including_compile']:.1f} s", flush=True)
-        for name, n in (("highway_plain", 0), ("highway_3_aidm", 3)):
-            out[name] = highway_episode(n, seed=args.seed)
+        for name, n, parallel in (("highway_plain", 0, True), ("highway_3_aidm", 3, True), ("highway_3_aidm_serial", 3, False)):
+            out[name] = highway_episode(n, seed=args.seed, parallel=parallel)
             r = out[name]
             print(f"{name}: {r['policy_steps']} policy steps = {r['simulated_s']:.0f} s simulated in {r['wall_s']:.1f} s "
                   f"(x{r['real_time_factor']:.2f} real time), {r['driver_calls']} driver calls", flush=True)

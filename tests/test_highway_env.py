@@ -215,16 +215,42 @@ def test_attention_switches_from_the_phantom_to_a_vehicle():
     assert len(ego.aidm_log) == 1  # held: the next call is due at 0.2 s
     ego.step(1 / 15)
     ego.act()
+    ego.explain()  # collects the step running on the worker thread
     assert len(ego.aidm_log) == 2 and ego.aidm_log[1]["t"] == pytest.approx(0.2)
     lead = H.BrakingVehicle(road, [40.0, 0.0], 0.0, 12.0, brake_start=1e9)
     road.vehicles.append(lead)
     for _ in range(3):
         ego.step(1 / 15)
         ego.act()
+    ego.explain()
     assert ego.attended is lead and len(ego.aidm_log) == 3
     assert ego.explain().belief_other.x == pytest.approx(40.0, abs=1.0)
     assert ego.explain().belief_other.speed == pytest.approx(12.0, abs=1.0)
     assert ego.aidm_log[-1]["target"] == id(lead) and ego.aidm_log[0]["target"] is None
+
+
+@pytest.mark.timeout(900)
+def test_parallel_driver_steps_and_copies_give_the_same_run():
+    import copy
+
+    serial = paper_sized("PaperTinySerial", TINY)
+    serial.PARALLEL = False
+    parallel = paper_sized("PaperTinyParallel", TINY)
+    assert parallel.PARALLEL
+    runs = [brake_in_highway_env(cls, 15.0, 1.5, seed=9, seconds=3.0)[0] for cls in (serial, parallel)]
+    assert [e["accel"] for e in runs[0].aidm_log] == [e["accel"] for e in runs[1].aidm_log]
+    assert len(runs[0].aidm_log) == 15
+    # a deep copy of the road (highway-env copies its environment to plan ahead) continues alike
+    road = runs[1].road
+    twin = copy.deepcopy(road)
+    assert twin.vehicles[0] is not road.vehicles[0] and twin.vehicles[0].driver is not road.vehicles[0].driver
+    assert twin.vehicles[0].attended is twin.vehicles[1]
+    for r in (road, twin):
+        for _ in range(6):
+            r.act()
+            r.step(1 / 15)
+    logs = [[e["accel"] for e in r.vehicles[0].aidm_log] for r in (road, twin)]
+    assert logs[0] == logs[1] and len(logs[0]) == 17
 
 
 @pytest.mark.timeout(900)

@@ -692,6 +692,17 @@ class HumanDriver:
         self._k = k + 1
         return out
 
+    def copy(self) -> "HumanDriver":
+        """An independent driver in the same state (its random generator copied; the compiled
+        code, parameters and road shared), e.g. for a simulator that copies its world to
+        plan ahead."""
+        import copy as _copy
+
+        new = _copy.copy(self)
+        if hasattr(self, "_rng"):
+            new._rng = _copy.deepcopy(self._rng)
+        return new
+
     def explain(self) -> Explanation:
         """What the driver believed and why it acted on its last ``act`` (``Explanation``)."""
         if self._last is None:

@@ -53,7 +53,10 @@ others) work. On a vehicle whose lane is not a straight lane along x (``roundabo
 
 from __future__ import annotations
 
+import copy
 import math
+import os
+from concurrent.futures import ThreadPoolExecutor
 from typing import Any, Mapping
 
 import numpy as np
@@ -83,6 +86,15 @@ its path (whichever lane either is in: e.g. the vehicle it is steering around)."
 PHANTOM_DISTANCE = 200.0
 """m: with no vehicle to attend to, the driver sees a phantom vehicle this far ahead."""
 _ALIGNED = 1e-6
+
+
+_POOL: list[ThreadPoolExecutor] = []
+
+
+def _pool() -> ThreadPoolExecutor:
+    if not _POOL:
+        _POOL.append(ThreadPoolExecutor(max_workers=max(1, os.cpu_count() or 1), thread_name_prefix="aidm-driver"))
+    return _POOL[0]
 
 
 class UnsupportedRoadError(InputError):
@@ -200,6 +212,9 @@ class AIDMVehicle(Vehicle):
         ``overrides``; the vehicle geometry overrides come first, yours win).
       NORMS: ``"any-lane"`` (default) or ``"own-lane"``.
       PERIOD: the driver's step [s] (0.2).
+      PARALLEL: run the driver's step on a worker thread between ``act`` and ``step`` (the
+        AIDMVehicles of one simulation step then compute at the same time, on as many
+        threads as the machine has CPUs; the results are the same as without).
 
     Extra constructor arguments of highway-env's other vehicle classes (``target_lane_index``,
     ``target_speed``, ``route``, ``enable_lane_change``, ``timer``) are accepted and ignored.
@@ -214,6 +229,7 @@ class AIDMVehicle(Vehicle):
     DRIVER: Mapping[str, Any] = {}
     NORMS = "any-lane"
     PERIOD = 0.2
+    PARALLEL = True
     path = "aidm.integrations.highway_env.AIDMVehicle"
 
     def __init__(self, road, position, heading: float = 0.0, speed: float = 0.0, *args: Any, seed: int | None = None,
@@ -238,6 +254,7 @@ class AIDMVehicle(Vehicle):
         self._base: RoadDescription | None = None
         self._roads: dict[float, RoadDescription] = {}
         self._started = False
+        self._pending: Any = None
         self._prev: dict[str, Any] = {}
 
     # --- configuration -----------------------------------------------------------------
@@ -293,6 +310,7 @@ class AIDMVehicle(Vehicle):
         self._next_call += self.PERIOD
 
     def step(self, dt: float) -> None:
+        self._collect()
         vp = self.driver.params.vehicle
         accel, rate = self._command
         d0 = self._delta
@@ -309,6 +327,7 @@ class AIDMVehicle(Vehicle):
 
     def explain(self):
         """The driver's ``aidm.Explanation`` of its last call."""
+        self._collect()
         return self.driver.explain()
 
     # --- internals ---------------------------------------------------------------------
@@ -368,17 +387,49 @@ class AIDMVehicle(Vehicle):
         else:
             other = self._state(target, "other")
         road = self._road_for(other.y)
-        if not self._started:
+        first = not self._started
+        if first:  # the first call compiles (for a new configuration): on this thread
             self.driver.reset(road, ego, other)
             self._started = True
         elif target is not self.attended or road is not self.driver.road:
             self.driver.attend(other, road=road if road is not self.driver.road else None)
         self.attended = target
-        a = self.driver.act(ego, other)
+        if self.PARALLEL and not first:
+            # the states are read now (all vehicles before anyone moves); the driver's step runs
+            # on a worker thread while highway-env lets the other vehicles act, and step()
+            # collects it. Each driver has its own random numbers: the result is the same.
+            self._pending = (_pool().submit(self.driver.act, ego, other), target, self._clock)
+        else:
+            self._finish(self.driver.act(ego, other), target, self._clock)
+
+    def _finish(self, a: Any, target: Any, t: float) -> None:
         self._command = (a.accel, a.steer_rate)
         ex = self.driver.explain()
-        self.aidm_log.append({"t": round(self._clock, 9), "accel": a.accel, "steer_rate": a.steer_rate,
+        self.aidm_log.append({"t": round(t, 9), "accel": a.accel, "steer_rate": a.steer_rate,
                               "target": None if target is None else id(target), "replanned": ex.replanned, "wall_s": ex.wall_s})
+
+    def _collect(self) -> None:
+        if self._pending is not None:
+            future, target, t = self._pending
+            self._pending = None
+            self._finish(future.result(), target, t)
+
+    def __deepcopy__(self, memo: dict) -> "AIDMVehicle":
+        """A copy in the same state (highway-env copies its environment to plan ahead): the
+        driver is copied with ``HumanDriver.copy`` (the compiled code and the road
+        descriptions are shared)."""
+        self._collect()
+        new = type(self).__new__(type(self))
+        memo[id(self)] = new
+        shared = {"_base", "_roads", "_frame"}
+        for key, value in self.__dict__.items():
+            if key == "driver":
+                new.driver = value.copy()
+            elif key in shared:
+                setattr(new, key, value)
+            else:
+                setattr(new, key, copy.deepcopy(value, memo))
+        return new
 
 
 class BrakingVehicle(Vehicle):
