@@ -37,8 +37,10 @@ def _stats(xs: list[float]) -> dict:
             "mean_s": statistics.fmean(xs) if xs else None}
 
 
-def act_loop(steps: int, seed: int) -> dict:
-    """The front-to-rear run of run_benchmark through HumanDriver.act (already compiled)."""
+def act_loop(steps: int, seed: int) -> dict[str, dict[str, list[float]]]:
+    """The front-to-rear run of run_benchmark through HumanDriver.act (already compiled):
+    per call, the wall time of ``act`` seen from outside and of the driver's step inside it
+    (``Explanation.wall_s``), extension and re-plan steps apart."""
     import numpy as np
 
     from aidm import HumanDriver, RoadDescription, VehicleState
@@ -50,8 +52,7 @@ def act_loop(steps: int, seed: int) -> dict:
     world = World(sc, driver.params.vehicle)
     state = world.reset()
     driver.reset(RoadDescription.from_scenario(sc), VehicleState.from_array(state.ego), VehicleState.from_array(state.other))
-    times: dict[str, list[float]] = {"extend": [], "replan": []}
-    inner: dict[str, list[float]] = {"extend": [], "replan": []}
+    out: dict[str, dict[str, list[float]]] = {"act": {"extend": [], "replan": []}, "inside": {"extend": [], "replan": []}}
     for _ in range(steps):
         ego, other = VehicleState.from_array(state.ego), VehicleState.from_array(state.other)
         t0 = time.perf_counter()
@@ -59,10 +60,10 @@ def act_loop(steps: int, seed: int) -> dict:
         dt = time.perf_counter() - t0
         ex = driver.explain()
         kind = "replan" if ex.replanned else "extend"
-        times[kind].append(dt)
-        inner[kind].append(ex.wall_s)
+        out["act"][kind].append(dt)
+        out["inside"][kind].append(ex.wall_s)
         state = world.step(state, np.asarray(action))
-    return {"act": {k: _stats(v) for k, v in times.items()}, "driver_step_inside_act": {k: _stats(v) for k, v in inner.items()}}
+    return out
 
 
 def _keep_distance(env) -> int:
@@ -75,17 +76,17 @@ def _keep_distance(env) -> int:
     return 1
 
 
-def highway_episode(n_aidm: int, seed: int, steps: int = 40, parallel: bool = True) -> dict:
+def highway_episode(n_aidm: int, seed: int, steps: int = 40, parallel: bool = True, env_id: str = "highway-v0") -> dict:
     import gymnasium
 
     from aidm.integrations.highway_env import AIDMVehicle, replace_vehicles
 
     cls = AIDMVehicle if parallel else AIDMVehicle.configure("SerialAIDMVehicle")
-    cls.PARALLEL = parallel
+    cls.PARALLEL = parallel  # (on the configured subclass only)
 
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        env = gymnasium.make("highway-v0")
+        env = gymnasium.make(env_id)
         env.reset(seed=seed)
     vehicles = replace_vehicles(env, n_aidm, cls) if n_aidm else []
     cfg = env.unwrapped.config
@@ -104,7 +105,9 @@ def highway_episode(n_aidm: int, seed: int, steps: int = 40, parallel: bool = Tr
     simulated = done_steps / cfg["policy_frequency"]
     calls = sum(len(v.aidm_log) for v in vehicles)
     walls = [e["wall_s"] for v in vehicles for e in v.aidm_log]
-    return {"parallel_driver_steps": parallel, "policy_steps": done_steps, "simulated_s": simulated, "wall_s": wall, "real_time_factor": simulated / wall,
+    import os
+
+    return {"env": env_id, "parallel_driver_steps": parallel, "load_average_1min": os.getloadavg()[0], "policy_steps": done_steps, "simulated_s": simulated, "wall_s": wall, "real_time_factor": simulated / wall,
             "controlled_vehicle_crashed": crashed, "aidm_vehicles": n_aidm, "driver_calls": calls,
             "simulation_frequency": cfg["simulation_frequency"], "vehicles": len(env.unwrapped.road.vehicles),
             "driver_step_median_s": statistics.median(walls) if walls else None,
@@ -115,7 +118,9 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--steps", type=int, default=30, help="steps of the front-to-rear runs")
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--rounds", type=int, default=3, help="interleaved bench / act rounds")
     ap.add_argument("--no-highway", action="store_true", help="skip the highway-env episodes")
+    ap.add_argument("--fast", action="store_true", help="also highway-fast-v0 (5 Hz, 20 vehicles)")
     ap.add_argument("--compile-cache", action="store_true", help="keep the persistent compilation cache on")
     ap.add_argument("--out", type=Path, default=Path(__file__).resolve().parent / "api_results.json")
     args = ap.parse_args(argv)
@@ -124,23 +129,46 @@ def main(argv: list[str] | None = None) -> int:
 
     if not args.compile_cache:
         disable_persistent_cache()
+    from aidm.agent.presets import resolve
+    from aidm.sim import run
+    from aidm.world.scenario import front_to_rear
+
     out: dict = {}
     bench = run_benchmark(steps=args.steps, seed=args.seed)
-    out["bench"] = {k: bench[k] for k in ("aidm_version", "source", "timestamp", "machine", "compile_s", "extend", "replan", "sizes")}
+    out["bench"] = {k: bench[k] for k in ("aidm_version", "source", "timestamp", "machine", "compile_s", "extend", "replan", "sizes", "seed")}
     print(f"aidm bench: compile {bench['compile_s']:.1f} s; driver step median extend {1e3 * bench['extend']['median_s']:.1f} ms, "
           f"replan {1e3 * (bench['replan']['median_s'] or float('nan')):.1f} ms", flush=True)
-    loop = act_loop(args.steps, bench["seed"])
-    out["act"] = loop
-    a = loop["act"]
-    print(f"HumanDriver.act: median extend {1e3 * a['extend']['median_s']:.1f} ms ({a['extend']['count']}), "
-          f"replan {1e3 * (a['replan']['median_s'] or float('nan')):.1f} ms ({a['replan']['count']})", flush=True)
+    # Interleaved rounds, because the machine's load drifts: aidm bench's measured run
+    # (sim.run; its timing is the driver step), then the same run through HumanDriver.act.
+    sc = front_to_rear(15.0, 1.5, n_steps=args.steps)
+    params = resolve("published", "full", None, sc.driver_overrides)
+    pooled = {w: {"extend": [], "replan": []} for w in ("bench_step", "act", "inside_act")}
+    for _ in range(args.rounds):
+        tr = run(sc, params, bench["seed"])
+        loop = act_loop(args.steps, bench["seed"])
+        for kind in ("extend", "replan"):
+            pooled["bench_step"][kind] += tr.timing[kind]
+            pooled["act"][kind] += loop["act"][kind]
+            pooled["inside_act"][kind] += loop["inside"][kind]
+    out["interleaved"] = {w: {kind: _stats(xs) for kind, xs in d.items()} for w, d in pooled.items()}
+    overhead = [x - y for kind in ("extend", "replan") for x, y in zip(pooled["act"][kind], pooled["inside_act"][kind])]
+    out["act_overhead_median_s"] = statistics.median(overhead)
+    b, a = out["interleaved"]["bench_step"], out["interleaved"]["act"]
+    ms = lambda st: f"{1e3 * st['median_s']:.1f} ms ({st['count']})" if st["count"] else "-"  # noqa: E731
+    print(f"{args.rounds} interleaved rounds, medians: aidm bench driver step extend {ms(b['extend'])}, replan {ms(b['replan'])}; "
+          f"HumanDriver.act extend {ms(a['extend'])}, replan {ms(a['replan'])}; act overhead over its driver step "
+          f"{1e3 * out['act_overhead_median_s']:.2f} ms", flush=True)
     if not args.no_highway:
         t0 = time.perf_counter()
         warm = highway_episode(3, seed=1, steps=3)
         out["highway_warmup"] = {**warm, "wall_s_including_compile": time.perf_counter() - t0}
         print(f"highway-v0 warm-up (compile): {out['highway_warmup']['wall_s_including_compile']:.1f} s", flush=True)
-        for name, n, parallel in (("highway_plain", 0, True), ("highway_3_aidm", 3, True), ("highway_3_aidm_serial", 3, False)):
-            out[name] = highway_episode(n, seed=args.seed, parallel=parallel)
+        cases = [("highway_plain", "highway-v0", 0, True), ("highway_3_aidm", "highway-v0", 3, True),
+                 ("highway_3_aidm_serial", "highway-v0", 3, False)]
+        if args.fast:
+            cases += [("highway_fast_plain", "highway-fast-v0", 0, True), ("highway_fast_3_aidm", "highway-fast-v0", 3, True)]
+        for name, env_id, n, parallel in cases:
+            out[name] = highway_episode(n, seed=args.seed, parallel=parallel, env_id=env_id)
             r = out[name]
             print(f"{name}: {r['policy_steps']} policy steps = {r['simulated_s']:.0f} s simulated in {r['wall_s']:.1f} s "
                   f"(x{r['real_time_factor']:.2f} real time), {r['driver_calls']} driver calls", flush=True)
