@@ -57,6 +57,15 @@ def assert_same_trace(got, ref):
     assert got.meta["seed"] == ref.meta["seed"]
 
 
+def test_import_aidm_alone_registers_the_ids():
+    import subprocess
+    import sys
+
+    code = "import aidm, gymnasium\nenv = gymnasium.make('aidm/FrontToRear-v0')\nprint(type(env.unwrapped).__name__)"
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
+    assert out.stdout.strip() == "AIDMEnv", out.stderr
+
+
 def test_ids_registered_on_import():
     for env_id in ENV_IDS:
         assert env_id in gymnasium.registry
