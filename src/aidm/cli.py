@@ -10,7 +10,9 @@ Commands:
   aidm run SPEC                 an experiment spec over local processes or Dask (resumable)
   aidm query "SQL"              DuckDB over a results folder (views summaries, runs)
   aidm report                   the HTML report of a results folder (aidm.viz.report)
-  aidm reproduce --profile P    run the quick or paper spec, then the report
+  aidm reproduce --profile P    run the quick, paper or sensitivity spec, then the report
+  aidm gsa SPEC                 a global sensitivity design (Morris/Sobol) and its indices (aidm.cli_fit)
+  aidm fit SPEC                 calibrate parameters to the human data (aidm.cli_fit)
 
 Configuration files (TOML; ``.json`` with the same structure also works, and so does the JSON
 record a run writes)::
@@ -792,7 +794,7 @@ def config_show(
 
 # ----------------------------------------------------------------------------- experiments
 
-PROFILES = ("quick", "paper-full", "paper")
+PROFILES = ("quick", "paper-full", "paper", "sensitivity-quick", "sensitivity")
 
 
 def _sweep_inputs(jobs: int | None, executor: str, scheduler: str | None, limit: int | None) -> None:
@@ -1009,7 +1011,7 @@ def validate_command(
 
 @app.command("reproduce")
 def reproduce_command(
-    profile: str = typer.Option("quick", help="quick (326 runs, a laptop), paper-full (the full model at the paper's repetitions, 1 472 runs) or paper (10 432 runs)"),
+    profile: str = typer.Option("quick", help="quick (326 runs, a laptop), paper-full (the full model at the paper's repetitions, 1 472 runs), paper (10 432 runs), sensitivity-quick or sensitivity (the one-at-a-time analysis, Figs. 7-8; docs/sensitivity.md)"),
     jobs: Optional[int] = typer.Option(None, help="worker processes (default: the CPUs available)"),
     executor: str = typer.Option("local", help="local or dask"),
     scheduler: Optional[str] = typer.Option(None, help="Dask scheduler address (implies --executor dask)"),
@@ -1028,6 +1030,10 @@ def reproduce_command(
     _build_report(results_dir, out)
     Console().print(f"wrote {out}  (reproduce {profile}: {time.perf_counter() - t0:.0f} s)")
 
+
+from aidm import cli_fit as _cli_fit  # noqa: E402  (aidm fit, aidm gsa; docs/fitting.md, docs/sensitivity.md)
+
+_cli_fit.register(app)
 
 if __name__ == "__main__":  # pragma: no cover
     app()

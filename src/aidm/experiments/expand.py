@@ -311,7 +311,7 @@ def expand(loaded: LoadedSpec) -> list[Run]:
                         config_cache[ck] = (params, canonical_json(config_record(spec.preset, variant, params, used)))
                     params, config_json = config_cache[ck]
                     group = groups.setdefault(_static_signature(params, scenario), len(groups))
-                    ident = None if pset.is_default else pset.identity()
+                    ident = None if pset.is_default or spec.paired_seeds else pset.identity()
                     for rep in range(reps):
                         seed = sweep_seed(scenario.name, scenario.condition, variant, rep, ident)
                         runs.append(Run(

@@ -272,6 +272,10 @@ class Spec(_Strict):
     param_sets: Optional[list[ParamSet]] = None
     sweeps: Optional[list[Sweep]] = None
     include_default: bool = Field(True, description="with sweeps/param_sets: also run the unchanged configuration")
+    paired_seeds: bool = Field(False, description="every parameter set uses the seeds of the unchanged configuration "
+                                                 "(common random numbers; default: each set has its own seeds)")
+    global_sensitivity: Optional[dict[str, Any]] = Field(
+        None, description="a global sensitivity design (Morris or Sobol, aidm.experiments.gsa) that becomes the spec's param_sets")
     blocks: list[Block] = Field(min_length=1)
 
     @field_validator("preset")
@@ -373,6 +377,10 @@ def parse_spec(data: dict[str, Any], *, source: str = "spec", default_name: str 
         raise SpecError(f"{source}: {format_errors(e)}") from None
     except SpecError as e:
         raise SpecError(f"{source}: {e}") from None
+    if spec.global_sensitivity is not None:
+        from aidm.experiments.gsa import apply_design  # the design's samples become ordinary param_sets
+
+        spec = apply_design(spec, source)
     return LoadedSpec(spec=spec, name=spec.name or default_name, source=source, base=base or Path.cwd())
 
 

@@ -20,7 +20,8 @@ an Agg canvas (no pyplot, no global backend switch); ``png_bytes`` renders one a
   at the 0th / 100th percentiles for both, as the human data give min and max).
 - ``ablation_grid``: every variant x every metric, mean +- SD (Fig. 6 in one panel per metric).
 - ``sensitivity_boxplots``: per parameter and metric, box plots of the metric's sampling
-  distribution with whiskers at its 5th and 95th percentiles (Figs. 7-8).
+  distribution with whiskers at its 5th and 95th percentiles over the parameter's values, the
+  published value marked and |SNR| > 3 differences from it highlighted (Figs. 7-8).
 """
 
 from __future__ import annotations
@@ -38,7 +39,7 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
 from aidm.analysis import human
-from aidm.analysis.statistics import METRICS, MetricResult, RegressionMAE
+from aidm.analysis.statistics import METRICS, SNR_THRESHOLD, MetricResult, RegressionMAE
 from aidm.analysis.statistics import finite_or_none as _num
 
 VARIANT_ORDER = (
@@ -371,45 +372,85 @@ def _value_key(v: str):
 
 
 def sensitivity_boxplots(table: Mapping[str, Mapping[str, MetricResult]], default: Mapping[str, MetricResult] | None = None,
-                         metrics: Sequence[str] | None = None) -> Figure:
+                         metrics: Sequence[str] | None = None, *, published: Mapping[str, Any] | None = None,
+                         params: Sequence[str] | None = None, snr_threshold: float = SNR_THRESHOLD,
+                         title: str | None = None) -> Figure:
     """One row per varied parameter, one column per metric: box plots over the parameter's
     values (and ``default``, the final value) of each metric's sampling distribution (posterior
     samples of I, bootstrap replicates of D_JS and W): box 25th-75th, whiskers 5th-95th
-    percentile (Paper, Figs. 7-8). ``table``: {param_set label 'name=value': metrics}."""
+    percentile (Paper, Figs. 7-8). ``table``: {param_set label 'name=value': metrics}.
+
+    ``published`` ({parameter name: its value in the unchanged configuration}): the ``default``
+    box then stands at that value among the tested ones, labelled with it, grey, on a dashed
+    vertical line (the paper's "final values used in the full model"); without it the default
+    box comes first, labelled ``default``. A box whose metric differs from the default with
+    |SNR| > ``snr_threshold`` (3; ``statistics.snr_of``) is drawn in orange with a ``*`` and
+    the SNR above it. ``params``: the parameters to draw (in this order; default all, sorted)."""
+    from aidm.analysis.statistics import snr_of
+
     metrics = [m for m in (metrics or METRICS)
                if any(t.get(m) is not None and t[m].samples is not None for t in [*table.values(), default or {}])]
     by_param: dict[str, list[tuple[str, Mapping[str, MetricResult]]]] = defaultdict(list)
     for label, res in table.items():
         name, value = split_param_set(label)
         by_param[name].append((value, res))
-    params = sorted(by_param)
-    fig = _figure(2.6 * max(len(metrics), 1) + 0.5, 2.3 * max(len(params), 1) + 0.6)
-    if not params or not metrics:
+    names = [p for p in params if p in by_param] if params is not None else sorted(by_param)
+    fig = _figure(2.6 * max(len(metrics), 1) + 0.5, 2.3 * max(len(names), 1) + 0.6)
+    if not names or not metrics:
         _empty(fig.add_subplot(), "no sensitivity runs with computable metrics")
         return fig
-    for i, p in enumerate(params):
+    published = dict(published or {})
+    for i, p in enumerate(names):
         entries = sorted(by_param[p], key=lambda e: _value_key(e[0]))
+        marked = None
         if default is not None:
-            entries = [("default", default)] + entries
+            if p in published and published[p] is not None:
+                pv = published[p]
+                text = f"{pv:g}" if isinstance(pv, float) else str(pv)
+                entries = sorted(entries + [(text, default)], key=lambda e: _value_key(e[0]))
+                marked = next(k for k, e in enumerate(entries) if e[1] is default)
+            else:
+                entries = [("default", default)] + entries
+                marked = 0
         for j, m in enumerate(metrics):
-            ax = fig.add_subplot(len(params), len(metrics), i * len(metrics) + j + 1)
-            stats, labels = [], []
-            for value, res in entries:
+            ax = fig.add_subplot(len(names), len(metrics), i * len(metrics) + j + 1)
+            stats, colours, notes, positions = [], [], [], []
+            base = default.get(m) if default is not None else None
+            for k, (value, res) in enumerate(entries):
                 r = res.get(m)
                 if r is None or r.samples is None:
                     continue
                 q = np.percentile(r.samples, [5, 25, 50, 75, 95])
                 stats.append({"label": value, "whislo": q[0], "q1": q[1], "med": q[2], "q3": q[3], "whishi": q[4], "fliers": []})
-                labels.append(value)
+                positions.append(k + 1)
+                colour, note = MODEL_COLOUR, None
+                if k == marked:
+                    colour = "0.6"
+                elif base is not None and base.available and r.available:
+                    s = snr_of(r, base)
+                    if abs(s) > snr_threshold:
+                        colour, note = "tab:orange", (q[4], f"*{s:+.0f}")
+                colours.append(colour)
+                notes.append(note)
             if stats:
-                ax.bxp(stats, showfliers=False, patch_artist=True, boxprops={"facecolor": MODEL_COLOUR, "alpha": 0.5},
-                       medianprops={"color": "k"})
+                boxes = ax.bxp(stats, positions=positions, showfliers=False, patch_artist=True,
+                               boxprops={"alpha": 0.6}, medianprops={"color": "k"})
+                for patch, colour in zip(boxes["boxes"], colours):
+                    patch.set_facecolor(colour)
+                for pos, note in zip(positions, notes):
+                    if note is not None:
+                        ax.annotate(note[1], (pos, note[0]), ha="center", va="bottom", fontsize=6, color="tab:red")
+                if marked is not None and published and p in published:
+                    ax.axvline(marked + 1, color="0.3", ls="--", lw=0.8, zorder=0)
                 ax.tick_params(axis="x", labelsize=7, rotation=45)
+                ax.tick_params(axis="y", labelsize=7)
             else:
                 _empty(ax, "n/a")
             if i == 0:
                 ax.set_title(METRICS.get(m, (m,))[0], fontsize=8)
             if j == 0:
                 ax.set_ylabel(p, fontsize=8)
-    fig.suptitle("Sensitivity: boxes 25th-75th, whiskers 5th-95th percentile of each metric's sampling distribution", fontsize=9)
+    fig.suptitle(title or ("Sensitivity: boxes 25th-75th, whiskers 5th-95th percentile of each metric's sampling distribution"
+                           + ("; dashed/grey: published value; orange *: |SNR| > 3 vs published" if default is not None else "")),
+                 fontsize=9)
     return fig

@@ -15,8 +15,11 @@ Contents:
   statements where it gives no number). A cell of an ablation whose difference from the full
   model has |SNR| > 3 (docs/model.md §8.5) is marked. Where a human number is missing the row
   says so (``human.MISSING``) instead of showing one;
-- the figures of ``aidm.viz.experiment_figures`` (full model; ablation grid; sensitivity box
-  plots when the store has non-default parameter sets);
+- the figures of ``aidm.viz.experiment_figures`` (full model; ablation grid; when the store has
+  one-at-a-time parameter sets, the paper's Figs. 7-8 views: box plots per parameter value with
+  the published value marked and |SNR| > 3 differences highlighted, docs/sensitivity.md);
+- the global sensitivity indices (Morris or Sobol) when ``aidm gsa`` wrote them
+  (``aidm.experiments.gsa.report_section``);
 - the front-to-rear conditions of the full model beside the deposit's
   (``aidm/data/targets/front_to_rear_baseline.csv``);
 - run counts per scenario, variant and parameter set, and every failed run with its error;
@@ -24,7 +27,8 @@ Contents:
 - the provenance of the human data and the definitions used.
 
 Only runs whose ``param_set`` is ``default`` (or null) enter the table and the ablation grid;
-the others are sensitivity settings of their variant.
+the others are sensitivity settings of their variant (points of a global design and fit
+candidates, ``gsa.is_design_label``, are left out of those).
 """
 
 from __future__ import annotations
@@ -50,6 +54,8 @@ import numpy as np
 import aidm
 from aidm.analysis import human
 from aidm.analysis import statistics as S
+from aidm.experiments.gsa import is_design_label
+from aidm.experiments.gsa import report_section as gsa_report_section
 from aidm.viz import experiment_figures as F
 
 DEFAULT_PARAM_SET = "default"
@@ -320,6 +326,8 @@ def build_report(results_dir: str | os.PathLike, out: str | os.PathLike, *, n_sa
     sens_rows: dict[str, dict[str, list[dict]]] = defaultdict(lambda: defaultdict(list))
     for r in rows:
         v = r.get("variant") or BASE_VARIANT
+        if not _is_default(r) and is_design_label(r.get("param_set")):
+            continue  # points of a global design or fit candidates: not one-at-a-time settings (global section below)
         (default_rows[v] if _is_default(r) else sens_rows[v][r["param_set"]]).append(r)
     variants = F.order_variants(default_rows)
     metrics = {v: S.all_metrics(default_rows[v], rng=_rng_for(seed, f"metrics/{v}"), n_samples=n_samples) for v in variants}
@@ -334,6 +342,10 @@ def build_report(results_dir: str | os.PathLike, out: str | os.PathLike, *, n_sa
     if sens_metrics:
         parts.append("<h2>Sensitivity analysis</h2>")
         parts.append(_sensitivity_table(sens_metrics, metrics))
+    global_html = gsa_report_section(results_dir)
+    if global_html:
+        parts.append("<h2>Global sensitivity analysis</h2>")
+        parts.append(global_html)
     parts.append("<h2>Front-to-rear conditions: full model vs deposit (§10.2)</h2>")
     parts.append(_f2r_conditions(default_rows.get(BASE_VARIANT, [])))
     parts.append("<h2>Runs</h2>")
@@ -445,9 +457,52 @@ def _figures(default_rows, variants, metrics, sens_metrics) -> str:
                     "Fig. 6 style: every variant × every fit metric, mean ± SD (posterior for I, bootstrap for D_JS and W); "
                     "red diamond: the paper's full-model value (Fig. 6)."))
     for var, table in sens_metrics.items():
-        out.append(_img(F.sensitivity_boxplots(table, metrics.get(var)), f"sensitivity {var}",
-                        f"Sensitivity of the {var} model: box plots of each metric's sampling distribution, whiskers 5th–95th percentile."))
+        out.extend(_sensitivity_figures(var, table, metrics.get(var), default_rows.get(var, [])))
     return "".join(out)
+
+
+SENSITIVITY_GROUPS = (
+    ("", "Fig. 7 view: state transition and policy selection"),
+    (" (preferences)", "Fig. 8 view: preference function"),
+)
+
+
+def _published_values(rows: Sequence[Mapping[str, Any]], names: Iterable[str]) -> dict[str, Any]:
+    """The value of each parameter path in the unchanged configuration (from a default run's
+    recorded configuration; the first run of a scenario that does not override it)."""
+    out: dict[str, Any] = {}
+    for name in names:
+        for r in rows:
+            try:
+                node: Any = json.loads(r.get("config_json") or "{}")["driver"]
+                for part in name.split("."):
+                    node = node[part]
+            except (KeyError, TypeError, ValueError):
+                continue
+            if isinstance(node, (int, float)) and not isinstance(node, bool):
+                out[name] = node
+                break
+    return out
+
+
+def _sensitivity_figures(var, table, default, default_rows) -> list[str]:
+    """The paper's Figs. 7-8: one figure for the preference parameters, one for the rest."""
+    names = sorted({F.split_param_set(label)[0] for label in table})
+    published = _published_values(default_rows, names)
+    groups = [[n for n in names if not n.startswith("preferences.")], [n for n in names if n.startswith("preferences.")]]
+    out = []
+    for (suffix, what), params in zip(SENSITIVITY_GROUPS, groups):
+        if not params:
+            continue
+        fig = F.sensitivity_boxplots(table, default, published=published, params=params,
+                                     title=f"{what} ({var} model): boxes 25th–75th, whiskers 5th–95th percentile; "
+                                           "grey/dashed: published value; orange *: |SNR| > 3 vs published")
+        out.append(_img(fig, f"sensitivity {var}{suffix}",
+                        f"{what} of the {var} model: per parameter (rows) and metric (columns), box plots of the metric's "
+                        "sampling distribution (posterior samples of I, bootstrap replicates of W and D_JS) at every tested "
+                        "value, whiskers at the 5th and 95th percentiles; the published value in grey on the dashed line; "
+                        "orange with * and the SNR: a meaningful difference from it (|SNR| > 3)."))
+    return out
 
 
 def _sensitivity_table(sens_metrics, metrics) -> str:
