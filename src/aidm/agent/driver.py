@@ -36,6 +36,7 @@ from aidm.agent.planner import make_cem
 from aidm.agent.prediction import make_predict, make_transition
 from aidm.agent.preferences import COMPONENTS, ego_rollout, make_pragmatic, shared_terms
 from aidm.fastmath import REFERENCE_PATHS
+from aidm.world.norms import split_norms
 
 
 class DriverState(NamedTuple):
@@ -96,7 +97,10 @@ class ModelParts(NamedTuple):
 def model_parts(params: DriverParams, road, norms, dt: float) -> ModelParts:
     pp, pr, pe, be = params.prediction, params.preferences, params.perception, params.belief
     p_n = make_normative_probability(norms)
-    transition = make_transition(p_n, pp.n_norm, pp.norm_horizon, dt, pp.norm_projection, pp.norm_projection_speed)
+    path, motion = split_norms(norms)
+    transition = make_transition(p_n, pp.n_norm, pp.norm_horizon, dt, pp.norm_projection, pp.norm_projection_speed,
+                                 p_path=make_normative_probability(path) if path else None,
+                                 p_motion=make_normative_probability(motion) if motion else None)
     return ModelParts(
         transition=transition,
         predict=make_predict(transition, pp.horizon),

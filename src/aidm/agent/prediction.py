@@ -151,8 +151,11 @@ def lazy_gumbel_argmax(gumbel, upper, exact_log_weight, first: int = LAZY_FIRST,
     return winner
 
 
+PROJECTION_SPEEDS = ("held-acceleration", "held-speed", "per-norm")
+
+
 def make_transition(p_n, n_norm: int, norm_horizon: int, dt: float, projection: str = "held-controls",
-                    projection_speed: str = "held-acceleration"):
+                    projection_speed: str = "held-acceleration", p_path=None, p_motion=None):
     """Build ``transition(num, ov (..., 7), key, scale) -> ov' (..., 7)``.
 
     ``projection`` is what the H_n-step compliance projection holds after the candidate's
@@ -160,21 +163,26 @@ def make_transition(p_n, n_norm: int, norm_horizon: int, dt: float, projection: 
     keeps a and the steering angle reached (omega = 0), see docs/model.md §3.3.
     ``projection_speed`` is what it does with the speed: ``"held-acceleration"`` keeps the
     candidate's acceleration (the speed changes linearly, stopping at 0), ``"held-speed"``
-    keeps the speed the candidate reached (a = 0 in the projection).
+    keeps the speed the candidate reached (a = 0 in the projection), ``"per-norm"`` judges each
+    norm on the projection of what it constrains: the path norms ``p_path`` (lane, paved area,
+    regions: where the heading takes the vehicle) with the speed held, the motion norms
+    ``p_motion`` (reference speed, yielding at a stop line: whether the vehicle slows) with the
+    acceleration held; their product is the projected compliance (docs/model_choices.md).
+    ``p_path`` / ``p_motion`` are normative probabilities of those norm subsets (None: none).
     """
     if projection not in ("held-controls", "held-steering-angle"):
         raise ValueError(f"unknown norm projection {projection!r}")
-    if projection_speed not in ("held-acceleration", "held-speed"):
+    if projection_speed not in PROJECTION_SPEEDS:
         raise ValueError(f"unknown norm projection speed {projection_speed!r}")
 
     def with_controls(state5, next5, a_eff):
         w_eff = (next5[..., 3] - state5[..., 3]) / dt
         return jnp.concatenate([next5, a_eff[..., None], w_eff[..., None]], axis=-1)
 
-    def project(num, nxt5, ctrl):
+    def project(num, nxt5, ctrl, speed_mode):
         """(..., K, 5) candidates after their first step -> after the H_n-step projection."""
         vp = num.vehicle
-        if projection_speed == "held-speed":
+        if speed_mode == "held-speed":
             ctrl = ctrl.at[..., 0].set(0.0)
         if REFERENCE_PATHS:  # the plain loop of bicycle steps that roll_held_controls equals
             held = ctrl if projection == "held-controls" else ctrl.at[..., 1].set(0.0)
@@ -186,6 +194,17 @@ def make_transition(p_n, n_norm: int, norm_horizon: int, dt: float, projection: 
         omega = ctrl[..., 1] if projection == "held-controls" else None
         return roll_held_controls(nxt5, ctrl[..., 0], omega, norm_horizon - 1, dt, vp.lf, vp.lr, vp.a_max,
                                   vp.w_max, vp.delta_max, vp.v_max)
+
+    def projected_compliance(num, nxt5, ctrl):
+        """p_n of the candidates' H_n-step projections (..., K)."""
+        if projection_speed != "per-norm":
+            return p_n(num, project(num, nxt5, ctrl, projection_speed))
+        w = None
+        for p_sub, mode in ((p_path, "held-speed"), (p_motion, "held-acceleration")):
+            if p_sub is not None:
+                part = p_sub(num, project(num, nxt5, ctrl, mode))
+                w = part if w is None else w * part
+        return jnp.ones(nxt5.shape[:-1]) if w is None else w
 
     def draws(key, batch_shape):
         """The tournament's random numbers for one transition of particles ``batch_shape``:
@@ -217,7 +236,7 @@ def make_transition(p_n, n_norm: int, norm_horizon: int, dt: float, projection: 
         w_now = p_n(num, ov)[..., None]
         w_next = p_n(num, nxt5)
         if REFERENCE_PATHS:  # every projection, then the library's draw
-            log_w = _log_weight(w_now, w_next, p_n(num, project(num, nxt5, ctrl)))
+            log_w = _log_weight(w_now, w_next, projected_compliance(num, nxt5, ctrl))
             idx = jax.random.categorical(jax.random.split(key)[1], log_w, axis=-1)
         else:
             batch_shape = w_next.shape[:-1]
@@ -229,7 +248,7 @@ def make_transition(p_n, n_norm: int, norm_horizon: int, dt: float, projection: 
 
             def exact(rows, cands):
                 pick = lambda a: _take(jnp.take(a, rows, axis=0, mode="clip"), cands)  # noqa: E731
-                w_long = p_n(num, project(num, pick(nxt_f), pick(ctrl_f)))
+                w_long = projected_compliance(num, pick(nxt_f), pick(ctrl_f))
                 return _log_weight(jnp.take(w_now_f, rows, axis=0, mode="clip"), pick(w_next_f), w_long)
 
             idx = lazy_gumbel_argmax(gumbel, upper, exact).reshape(batch_shape)

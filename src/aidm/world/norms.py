@@ -99,3 +99,16 @@ class RegionNorm(StrictModel):
 
 
 Norm = Annotated[Union[LaneNorm, SpeedNorm, PavedNorm, StopLineNorm, RegionNorm], Field(discriminator="kind")]
+
+PATH_NORMS = (LaneNorm, PavedNorm, RegionNorm)
+"""Norms on where the vehicle is (its path): judged on the projection with the speed held
+under ``prediction.norm_projection_speed = "per-norm"``."""
+MOTION_NORMS = (SpeedNorm, StopLineNorm)
+"""Norms on how the vehicle moves (its speed, whether it stops to yield): judged on the
+projection with the acceleration held under ``"per-norm"``."""
+
+
+def split_norms(norms) -> tuple[tuple, tuple]:
+    """(path norms, motion norms) of ``norms``, each in the given order."""
+    norms = tuple(norms)
+    return tuple(n for n in norms if isinstance(n, PATH_NORMS)), tuple(n for n in norms if isinstance(n, MOTION_NORMS))
