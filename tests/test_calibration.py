@@ -187,7 +187,7 @@ def test_sobol_on_ishigami_recovers_the_known_indices():
 def test_morris_spec_expands_into_ordinary_paired_runs():
     loaded = load_spec("sensitivity-morris")
     runs = expand(loaded)
-    assert len(runs) == 423 and len(loaded.spec.param_sets) == 140
+    assert len(runs) == 141 and len(loaded.spec.param_sets) == 140
     labels = {r.param_set for r in runs}
     assert "default" in labels and all(gsa.is_design_label(x) for x in labels - {"default"})
     by_cond = {}

@@ -654,7 +654,8 @@ def search_figure(spec: FitSpec, rows: list[dict[str, Any]], best: dict[str, Any
         ax2.scatter([r[a.param] for r in rows], loss, c="tab:blue", s=20)
         ax2.set_xlabel(a.name)
         ax2.set_ylabel("loss")
-    ax2.legend(fontsize=7)
+    if ax2.get_legend_handles_labels()[0]:
+        ax2.legend(fontsize=7)
     ax2.set_title("candidates (colour: loss)", fontsize=9)
     return fig
 
