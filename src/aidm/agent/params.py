@@ -74,7 +74,7 @@ class PredictionParams(StrictModel):
         "held-steering-angle", "-", "maintainers' decision D1 (docs/model_choices.md), both presets; 'held-controls' is the first reading",
         "what the H_n projection holds: the candidate's (a, omega), or its a and steering angle (omega = 0 after the first step)")
     norm_projection_speed: Literal["held-acceleration", "held-speed", "per-norm"] = param(
-        "per-norm", "-", "NOT FOUND; the deposit's per-step evidence and the yield norm (docs/model_choices.md)",
+        "held-speed", "-", "NOT FOUND; the deposit's per-step evidence and its Fig. 5a particles (docs/model_choices.md)",
         "what the H_n projection does with the speed: keep the candidate's acceleration, keep the speed it reached (a = 0), "
         "or per norm: path norms (lane, paved, regions) with the speed held, motion norms (speed, stop line) with the acceleration held")
     marginal_level: float = param(1e-3, "-", "Code (weigh_particles)", "normative probability in a marginal band", gt=0, le=1)
