@@ -257,3 +257,40 @@ def test_ego_rollout_by_light_scans_equals_bicycle_steps(monkeypatch, published,
     fast, ref = _both(monkeypatch, prefs, lambda: prefs.ego_rollout(num, 0.2, jnp.asarray(ego0), pols))
     assert fast.shape == (60, 30, 5)
     np.testing.assert_allclose(fast, ref, rtol=1e-12, atol=1e-12)
+
+
+def test_closed_form_held_speed_arc_equals_the_stepped_projection():
+    """The tournament's default projection (held steering angle, held speed) in closed form
+    against H_n - 1 stepped bicycle steps, from random states (straight, nearly straight,
+    turning at the limit, standing)."""
+    from aidm.world.vehicle import roll_held_controls, roll_held_speed_and_angle
+
+    rng = np.random.default_rng(0)
+    n = 4000
+    de = np.concatenate([rng.normal(0, 0.3, n // 2), rng.normal(0, 1e-9, n // 4), np.zeros(n - n // 2 - n // 4)])
+    de[:50] = np.pi / 4
+    st = np.stack([rng.normal(0, 50, n), rng.normal(0, 5, n), rng.normal(0, 1, n), de, np.abs(rng.normal(15, 10, n))], 1)
+    st[::7, 4] = 0.0
+    stepped = roll_held_controls(jnp.asarray(st), jnp.zeros(n), None, 19, 0.2, 2.1, 2.1, 8.0, 1.22, np.pi / 4, 60.0)
+    closed = roll_held_speed_and_angle(jnp.asarray(st), 19, 0.2, 2.1, 2.1, np.pi / 4)
+    np.testing.assert_allclose(np.asarray(closed), np.asarray(stepped), rtol=0, atol=1e-10)
+
+
+@pytest.mark.parametrize("scenario", ["front-to-rear", "lateral-incursion"])
+def test_default_projection_prediction_equals_the_stepped_reference(monkeypatch, scenario):
+    """A 30-step prediction under the default projection: the closed-form arc and the lazy draw
+    against stepped bicycle projections and jax.random.categorical (same winners)."""
+    import aidm.agent.prediction as pred_mod
+
+    sc = build(scenario, **({"speed": 15.0, "gap": 1.5} if scenario == "front-to-rear" else {}))
+    num = numeric(resolve("published", "full", None, sc.driver_overrides))
+    p_n = make_normative_probability(sc.other_norms)
+    o = sc.other
+    ov = jnp.tile(jnp.array([o.x, o.y, o.theta, o.delta, o.v, 0.0, 0.0]), (75, 1))
+
+    def run():
+        tr = make_transition(p_n, 32, 20, sc.dt, "held-steering-angle", "held-speed")
+        return np.asarray(jax.jit(make_predict(tr, 30))(num, ov, jax.random.key(3)))
+
+    fast, ref = _both(monkeypatch, pred_mod, run)
+    np.testing.assert_allclose(fast, ref, rtol=1e-12, atol=1e-9)

@@ -28,7 +28,7 @@ import jax
 import jax.numpy as jnp
 
 from aidm.fastmath import REFERENCE_PATHS
-from aidm.world.vehicle import bicycle_step, bicycle_step_candidates, roll_held_controls
+from aidm.world.vehicle import bicycle_step, bicycle_step_candidates, roll_held_controls, roll_held_speed_and_angle
 
 #: Particles whose draw neither the first nor the next few candidates decide are evaluated in
 #: full, this many at a time (a bounded gather keeps the shapes static). In the front-to-rear
@@ -191,6 +191,9 @@ def make_transition(p_n, n_norm: int, norm_horizon: int, dt: float, projection: 
                 return _advance(num, dt, s5, held)[0]
 
             return jax.lax.fori_loop(0, norm_horizon - 1, hold, nxt5)
+        if projection == "held-steering-angle" and speed_mode == "held-speed":
+            # a constant-speed arc: closed form, no loop (equal to the stepped projection to rounding)
+            return roll_held_speed_and_angle(nxt5, norm_horizon - 1, dt, vp.lf, vp.lr, vp.delta_max)
         omega = ctrl[..., 1] if projection == "held-controls" else None
         return roll_held_controls(nxt5, ctrl[..., 0], omega, norm_horizon - 1, dt, vp.lf, vp.lr, vp.a_max,
                                   vp.w_max, vp.delta_max, vp.v_max)

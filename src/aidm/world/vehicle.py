@@ -186,6 +186,47 @@ def roll_held_controls(state, accel, omega, n_steps, dt, lf, lr, a_max, w_max, d
     return jnp.stack([x, y, th, de, v], axis=-1)
 
 
+def roll_held_speed_and_angle(state, n_steps: int, dt, lf, lr, delta_max):
+    """``n_steps`` bicycle steps with the speed and the steering angle held (a = 0, omega = 0),
+    in closed form: equal to ``roll_held_controls(state, 0, None, n_steps, ...)`` to rounding
+    (tested to 1e-10 m in tests/test_reference_paths.py), without the loop.
+
+    With v and beta constant the heading grows by d = dt v sin(beta) / l_r per step and the
+    trapezoid position update sums cosines (sines) of an arithmetic progression of angles
+    phi + m d, phi = theta + beta:  sum_{m=0..n} cos(phi + m d) = S cos(phi + n d / 2) with
+    S = sin((n + 1) d / 2) / sin(d / 2) (n + 1 when d = 0), so
+    x_n = x + dt v / 2 (2 S cos(phi + n d / 2) - cos phi - cos(phi + n d)), likewise y with sin.
+    This is the norm tournament's H_n-step projection under the default reading
+    (held steering angle, held speed), most of a driver step when stepped.
+
+    Args:
+      state: (..., 5) ``x, y, theta, delta, v`` (v >= 0; delta clipped to +-delta_max here).
+      n_steps: int >= 0.
+
+    Returns:
+      (..., 5) the state after ``n_steps`` steps.
+    """
+    x, y, th, de, v = (state[..., i] for i in range(5))
+    de = jnp.clip(de, -delta_max, delta_max)
+    sb, cb = side_slip(de, lr / (lf + lr))
+    d = dt * v * sb / lr
+    n = float(n_steps)
+    half = jnp.sin(0.5 * d)
+    small = jnp.abs(half) < 1e-300
+    S = jnp.where(small, n + 1.0, jnp.sin(0.5 * (n + 1.0) * d) / jnp.where(small, 1.0, half))
+    phi_s, phi_c = fm.sincos(th)
+    # cos/sin of phi = theta + beta by the angle-sum identities (beta's sin/cos are algebraic)
+    cphi, sphi = phi_c * cb - phi_s * sb, phi_s * cb + phi_c * sb
+    sm, cm = fm.sincos(th + 0.5 * n * d)
+    sn, cn = fm.sincos(th + n * d)
+    cmid, smid = cm * cb - sm * sb, sm * cb + cm * sb
+    cend, send = cn * cb - sn * sb, sn * cb + cn * sb
+    k = 0.5 * dt * v
+    x1 = x + k * (2.0 * S * cmid - cphi - cend)
+    y1 = y + k * (2.0 * S * smid - sphi - send)
+    return jnp.stack([x1, y1, th + n * d, de, v], axis=-1)
+
+
 def lateral_acceleration(state, lf, lr):
     """Kinematic lateral acceleration v * dtheta/dt = v^2 sin(beta) / lr [m/s^2], shape (...)."""
     u = lr / (lf + lr) * fm.tan(state[..., 3])
