@@ -440,6 +440,11 @@ def sensitivity_boxplots(table: Mapping[str, Mapping[str, MetricResult]], defaul
                 for pos, note in zip(positions, notes):
                     if note is not None:
                         ax.annotate(note[1], (pos, note[0]), ha="center", va="bottom", fontsize=6, color="tab:red")
+                # every value of the parameter on the axis, also those without a computable metric
+                ax.set_xticks(range(1, len(entries) + 1), [e[0] for e in entries])
+                ax.set_xlim(0.5, len(entries) + 0.5)
+                for k in set(range(1, len(entries) + 1)) - set(positions):
+                    ax.text(k, 0.5, "n/a", ha="center", va="center", fontsize=6, color="0.5", transform=ax.get_xaxis_transform())
                 if marked is not None and published and p in published:
                     ax.axvline(marked + 1, color="0.3", ls="--", lw=0.8, zorder=0)
                 ax.tick_params(axis="x", labelsize=7, rotation=45)
@@ -451,6 +456,6 @@ def sensitivity_boxplots(table: Mapping[str, Mapping[str, MetricResult]], defaul
             if j == 0:
                 ax.set_ylabel(p, fontsize=8)
     fig.suptitle(title or ("Sensitivity: boxes 25th-75th, whiskers 5th-95th percentile of each metric's sampling distribution"
-                           + ("; dashed/grey: published value; orange *: |SNR| > 3 vs published" if default is not None else "")),
+                           + ("\ndashed/grey: published value; orange *: |SNR| > 3 vs published" if default is not None else "")),
                  fontsize=9)
     return fig

@@ -495,7 +495,7 @@ def _sensitivity_figures(var, table, default, default_rows) -> list[str]:
         if not params:
             continue
         fig = F.sensitivity_boxplots(table, default, published=published, params=params,
-                                     title=f"{what} ({var} model): boxes 25th–75th, whiskers 5th–95th percentile; "
+                                     title=f"{what} ({var} model)\nboxes 25th–75th, whiskers 5th–95th percentile; "
                                            "grey/dashed: published value; orange *: |SNR| > 3 vs published")
         out.append(_img(fig, f"sensitivity {var}{suffix}",
                         f"{what} of the {var} model: per parameter (rows) and metric (columns), box plots of the metric's "
