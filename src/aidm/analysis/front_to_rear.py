@@ -25,6 +25,7 @@ import numpy as np
 
 from aidm.agent import layout as L
 from aidm.sim.trace import Trace
+from aidm.world import geometry
 
 ONSET_ACCEL = -0.1
 """m/s^2: the lead's braking onset is the first step with a_OV below this (the deposit analysis; docs/model.md §7.1)."""
@@ -34,15 +35,15 @@ BRAKE_ACCEL = -1.0
 """m/s^2: the ego brakes at an executed a_long at or below this (the deposit analysis; §7.1)."""
 LOOMING_THRESHOLD = 0.00215
 """rad/s: detection threshold phi0 on the looming rate (Paper Table 1)."""
-VEHICLE_WIDTH = 1.72
-"""m: vehicle width d (Paper Table 1)."""
-LANE_LINE_Y = 1.825
+VEHICLE_WIDTH = geometry.VEHICLE_WIDTH
+"""m: vehicle width d (Paper Table 1; ``aidm.world.geometry``)."""
+LANE_LINE_Y = geometry.HALF_LANE_WIDTH
 """m: lane line between the ego lane (y = 0) and the left lane (y = 3.65), w / 2 (docs/scenarios.md)."""
 STEER_LATERAL = 0.5
 """m: a braking run "also steered" when max |y_ego| after onset reaches this. Our choice: the
 deposit's steering threshold of its brake_steer_post class is not reported (docs/model.md §7.4)."""
-VEHICLE_LENGTH = 4.2
-"""m: vehicle length of both vehicles (Paper); bumper-to-bumper gap = centre distance - 4.2 m."""
+VEHICLE_LENGTH = geometry.VEHICLE_LENGTH
+"""m: vehicle length of both vehicles (Paper; ``aidm.world.geometry``); bumper-to-bumper gap = centre distance - 4.2 m."""
 FIT_RESOLUTION = 0.01
 """s: spacing of the breakpoint grid of ``speed_fit`` before its continuous refinement."""
 FALL_DECEL = 0.5

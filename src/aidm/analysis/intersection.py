@@ -23,11 +23,13 @@ import numpy as np
 
 from aidm.analysis import responses as R
 from aidm.sim.trace import Trace
+from aidm.world import geometry
 
 OUTCOMES = ("collision", "avoided_by_steering", "avoided_by_braking")
-ESCAPE_Y = 1.825
+ESCAPE_Y = geometry.HALF_LANE_WIDTH
 """m: lane line between the ego lane (y = 0) and the escape lane (y = 3.65)."""
-VEHICLE_LENGTH = 4.2
+VEHICLE_LENGTH = geometry.VEHICLE_LENGTH
+"""m: the OV's length (its front bumper is the centre + length / 2; ``aidm.world.geometry``)."""
 
 
 def motion_start_time(trace: Trace) -> float | None:

@@ -30,12 +30,11 @@ from aidm.agent import layout as L
 from aidm.agent.preferences import COMPONENTS
 from aidm.analysis.front_to_rear import lead_onset_step
 from aidm.sim.trace import Trace
+from aidm.world.geometry import VEHICLE_LENGTH, VEHICLE_WIDTH
 from aidm.world.road import StraightRoad, in_any
 
 LOG10_RATE = -5.95
 """log10 lambda of the evidence accumulator (Paper Table 1); scales the component panel."""
-VEHICLE_LENGTH = 4.2
-VEHICLE_WIDTH = 1.72
 EGO_COLOUR = "tab:blue"
 OTHER_COLOUR = "tab:red"
 BELIEF_COLOUR = "tab:orange"

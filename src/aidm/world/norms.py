@@ -33,6 +33,7 @@ from typing import Annotated, Literal, Union
 from pydantic import Field, model_validator
 
 from aidm._model import StrictModel, param
+from aidm.world.geometry import VEHICLE_LENGTH, VEHICLE_WIDTH
 from aidm.world.road import Region, StopLine
 
 
@@ -59,8 +60,8 @@ class PavedNorm(StrictModel):
 
     kind: Literal["paved"] = "paved"
     regions: tuple[Region, ...] = param((), "-", "scenario (default: the road's paved area)", "regions whose union is the paved area")
-    length: float = param(4.2, "m", "Paper Table 1", "OV body length (for its corners)", gt=0)
-    width: float = param(1.72, "m", "Paper Table 1", "OV body width (for its corners)", gt=0)
+    length: float = param(VEHICLE_LENGTH, "m", "Paper Table 1", "OV body length (for its corners)", gt=0)
+    width: float = param(VEHICLE_WIDTH, "m", "Paper Table 1", "OV body width (for its corners)", gt=0)
 
     @model_validator(mode="after")
     def _check(self) -> "PavedNorm":
@@ -75,7 +76,7 @@ class StopLineNorm(StrictModel):
     kind: Literal["stop_line"] = "stop_line"
     line: StopLine = param(..., "-", "scenario", "the stop line (inside a scenario: its name on the road)")
     protected: tuple[Region, ...] = param((), "-", "scenario (default: the road strip)", "area the yielding vehicle must not enter")
-    length: float = param(4.2, "m", "Paper Table 1", "OV body length (front bumper = centre + length/2 along the heading)", gt=0)
+    length: float = param(VEHICLE_LENGTH, "m", "Paper Table 1", "OV body length (front bumper = centre + length/2 along the heading)", gt=0)
 
     @model_validator(mode="after")
     def _check(self) -> "StopLineNorm":

@@ -30,6 +30,7 @@ import numpy as np
 from pydantic import Field, field_validator, model_validator
 
 from aidm._model import StrictModel, param
+from aidm.world.geometry import HALF_LANE_WIDTH, LANE_WIDTH
 
 Point = tuple[float, float]
 
@@ -249,9 +250,9 @@ class StopLine(StrictModel):
 class StraightRoad(StrictModel):
     """Lanes of equal width between two road edges, plus optional junction data."""
 
-    lane_width: float = param(3.65, "m", "Paper Table 1", "lane width w", gt=0)
+    lane_width: float = param(LANE_WIDTH, "m", "Paper Table 1", "lane width w", gt=0)
     lanes: tuple[Lane, ...] = param((Lane(),), "-", "scenario", "lanes, any order")
-    edge_right_y: float = param(-1.825, "m", "Code via Review", "right road edge (smaller y)")
+    edge_right_y: float = param(-HALF_LANE_WIDTH, "m", "Code via Review", "right road edge (smaller y)")
     edge_left_y: float = param(5.475, "m", "Code via Review", "left road edge (larger y)")
     paved: tuple[Region, ...] = param((), "-", "scenario", "paved areas beyond the road strip (cross roads, corner fillets)")
     stop_lines: tuple[StopLine, ...] = param((), "-", "scenario", "named stop / yield lines; each must lie on the paved area")

@@ -9,8 +9,9 @@ scenario only (e.g. the front-to-rear OV steering noise 0.0045 rad/s, docs/model
 Norm geometry may be written by name (a string naming one of ``road.regions`` or
 ``road.stop_lines``; ``"carriageway"`` is the road strip): the scenario resolves the names
 when it is validated (see ``aidm.world.norms``), so ``other_norms`` always holds
-self-contained norms. The paper's scenarios are built in ``aidm.world.scenarios_lib`` and
-shipped as TOML files (``aidm.world.loader``); docs/scenarios.md describes all of it.
+self-contained norms. The paper's scenarios are built in ``aidm.world.scenarios_lib`` (the
+front-to-rear builder too; ``aidm.world.scenario.front_to_rear`` still imports it from there)
+and shipped as TOML files (``aidm.world.loader``); docs/scenarios.md describes all of it.
 """
 
 from __future__ import annotations
@@ -21,7 +22,7 @@ from pydantic import Field, field_validator, model_validator
 
 from aidm._model import StrictModel, param
 from aidm.world.norms import LaneNorm, Norm
-from aidm.world.road import Lane, StraightRoad
+from aidm.world.road import StraightRoad
 from aidm.world.scripts import BrakingScript, Script
 
 
@@ -111,34 +112,11 @@ def _region(road: StraightRoad, ref: Any, where: str) -> Any:
         raise ValueError(f"{where}: no region named {ref!r} on the road (regions: {have}, and 'carriageway')") from None
 
 
-def front_to_rear(speed: float, gap: float, *, n_steps: int = 60, dt: float = 0.2) -> Scenario:
-    """Lead vehicle braking (docs/scenarios.md, "Front-to-rear").
+def __getattr__(name: str):
+    # ``front_to_rear`` moved to ``aidm.world.scenarios_lib`` beside the other builders; the
+    # old import path keeps working (imported on use: scenarios_lib imports this module).
+    if name == "front_to_rear":
+        from aidm.world.scenarios_lib import front_to_rear
 
-    Args:
-      speed: common initial speed v0 of ego and lead [m/s], > 0.
-      gap: bumper-to-bumper time gap [s], > 0; the lead centre starts at v0 * gap + 4.2 m.
-    """
-    if not speed > 0:
-        raise ValueError(f"speed must be > 0 m/s, got {speed}")
-    if not gap > 0:
-        raise ValueError(f"gap must be > 0 s, got {gap}")
-    w, d, length = 3.65, 1.72, 4.2
-    road = StraightRoad(
-        lane_width=w,
-        lanes=(Lane(centre_y=0.0, direction=1), Lane(centre_y=w, direction=1)),
-        edge_right_y=-w / 2,
-        edge_left_y=1.5 * w,
-    )
-    return Scenario(
-        name="front-to-rear",
-        dt=dt,
-        n_steps=n_steps,
-        road=road,
-        ego=VehicleInit(x=0.0, y=0.0, v=speed),
-        other=VehicleInit(x=speed * gap + length, y=0.0, v=speed),
-        other_script=BrakingScript(),
-        other_norms=(LaneNorm(centre_y=0.0, normal_half_width=(w - d) / 2, marginal_width=0.2 * d),),
-        onset_time=0.8,
-        driver_overrides={"prediction": {"w_sd_model": 0.0045}},
-        condition={"speed": speed, "gap": gap},
-    )
+        return front_to_rear
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

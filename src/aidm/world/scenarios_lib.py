@@ -23,15 +23,50 @@ from __future__ import annotations
 import math
 from typing import Callable
 
+from aidm.world.geometry import LANE_WIDTH, VEHICLE_LENGTH, VEHICLE_WIDTH
 from aidm.world.norms import LaneNorm, PavedNorm, RegionNorm, SpeedNorm, StopLineNorm
 from aidm.world.road import ArcBand, Lane, Rect, StopLine, StraightRoad, fillet
-from aidm.world.scenario import Scenario, VehicleInit, front_to_rear
-from aidm.world.scripts import ConstantScript, IncursionScript, TimeTrigger, TTATrigger, TTCTrigger, TurnScript
+from aidm.world.scenario import Scenario, VehicleInit
+from aidm.world.scripts import BrakingScript, ConstantScript, IncursionScript, TimeTrigger, TTATrigger, TTCTrigger, TurnScript
 
-LANE_WIDTH = 3.65
-"""m, lane width w (Paper Table 1)."""
-VEHICLE_LENGTH = 4.2
-VEHICLE_WIDTH = 1.72
+# LANE_WIDTH, VEHICLE_LENGTH, VEHICLE_WIDTH (Paper Table 1) are aidm.world.geometry's, re-exported here.
+
+# --- front-to-rear (docs/scenarios.md, "Front-to-rear") -----------------------------------
+
+
+def front_to_rear(speed: float, gap: float, *, n_steps: int = 60, dt: float = 0.2) -> Scenario:
+    """Lead vehicle braking (docs/scenarios.md, "Front-to-rear").
+
+    Args:
+      speed: common initial speed v0 of ego and lead [m/s], > 0.
+      gap: bumper-to-bumper time gap [s], > 0; the lead centre starts at v0 * gap + 4.2 m
+        (``VEHICLE_LENGTH``).
+    """
+    if not speed > 0:
+        raise ValueError(f"speed must be > 0 m/s, got {speed}")
+    if not gap > 0:
+        raise ValueError(f"gap must be > 0 s, got {gap}")
+    w, d, length = LANE_WIDTH, VEHICLE_WIDTH, VEHICLE_LENGTH
+    road = StraightRoad(
+        lane_width=w,
+        lanes=(Lane(centre_y=0.0, direction=1), Lane(centre_y=w, direction=1)),
+        edge_right_y=-w / 2,
+        edge_left_y=1.5 * w,
+    )
+    return Scenario(
+        name="front-to-rear",
+        dt=dt,
+        n_steps=n_steps,
+        road=road,
+        ego=VehicleInit(x=0.0, y=0.0, v=speed),
+        other=VehicleInit(x=speed * gap + length, y=0.0, v=speed),
+        other_script=BrakingScript(),
+        other_norms=(LaneNorm(centre_y=0.0, normal_half_width=(w - d) / 2, marginal_width=0.2 * d),),
+        onset_time=0.8,
+        driver_overrides={"prediction": {"w_sd_model": 0.0045}},
+        condition={"speed": speed, "gap": gap},
+    )
+
 
 # --- lateral incursion (docs/scenarios.md, "Lateral incursion") ----------------------------
 

@@ -40,6 +40,7 @@ import numpy as np
 from pydantic import Field, model_validator
 
 from aidm._model import StrictModel, param
+from aidm.world.geometry import HALF_LANE_WIDTH, VEHICLE_LENGTH
 
 TOL = 1e-6
 """Tolerance of the trigger comparisons (values computed from rounded initial positions)."""
@@ -63,7 +64,7 @@ class TTCTrigger(StrictModel):
 
     kind: Literal["ttc"] = "ttc"
     ttc: float = param(5.15, "s", "SI/Code (ttc_trigger)", "time to collision at which the manoeuvre starts", gt=0)
-    contact_distance: float = param(4.2, "m", "Code (x_OV,0 = 4.2 + ...)", "centre distance counted as contact", ge=0)
+    contact_distance: float = param(VEHICLE_LENGTH, "m", "Code (x_OV,0 = 4.2 + ...)", "centre distance counted as contact", ge=0)
 
 
 class TTATrigger(StrictModel):
@@ -78,7 +79,7 @@ class TTATrigger(StrictModel):
 Trigger = Annotated[Union[TimeTrigger, TTCTrigger, TTATrigger], Field(discriminator="kind")]
 
 
-def time_to_collision(ego: np.ndarray, other: np.ndarray, contact_distance: float = 4.2) -> float:
+def time_to_collision(ego: np.ndarray, other: np.ndarray, contact_distance: float = VEHICLE_LENGTH) -> float:
     """Longitudinal time to collision along the ego's heading [s]: (centre gap along the ego
     heading - contact_distance) / closing speed along it; inf when not closing. (The
     released code's definition: 5.150 s exactly at t = 0.4 s in the lateral incursion, where
@@ -185,8 +186,8 @@ class IncursionScript(StrictModel):
     rel_target: float = param(..., "half-lane widths", "OSF rel_target", "OV centre offset from the ego-lane centre at nominal contact (-0.8 steep, 0 medium, +0.9 shallow)")
     trigger: Trigger = Field(default_factory=TTCTrigger)
     ego_lane_y: float = param(0.0, "m", "scenario", "centre line of the ego lane")
-    half_lane_width: float = param(1.825, "m", "Paper (w/2)", "unit of rel_target", gt=0)
-    lane_line_y: float = param(1.825, "m", "scenario", "lane line between the OV's lane and the ego's")
+    half_lane_width: float = param(HALF_LANE_WIDTH, "m", "Paper (w/2)", "unit of rel_target", gt=0)
+    lane_line_y: float = param(HALF_LANE_WIDTH, "m", "scenario", "lane line between the OV's lane and the ego's")
     cross_delay: float = param(3.18, "s", "Source Data (3.17 steep, 3.19 medium)", "time after the trigger at which the OV centre crosses the lane line", gt=0)
     target_delay: float = param(0.01, "s", "Source Data (target met at 5.56 s, contact 5.55 s)", "offset of the target time from the nominal contact", ge=0)
     pulse1_duration: float = param(2.0, "s", "Source Data (0.4-2.4 s)", "duration of the first steering pulse", gt=0)
@@ -373,7 +374,7 @@ def _incursion_controls(script: IncursionScript, mem: Active, t: float, ov, dt: 
 def _solve_incursion(script: IncursionScript, t0: float, ov, ego, dt: float, vp) -> Active:
     ov = np.asarray(ov[:5], dtype=float)
     theta0, u0 = float(ov[2]), float(ov[4])
-    ttc = time_to_collision(np.asarray(ego), ov, getattr(script.trigger, "contact_distance", 4.2)) if ego is not None else math.inf
+    ttc = time_to_collision(np.asarray(ego), ov, getattr(script.trigger, "contact_distance", VEHICLE_LENGTH)) if ego is not None else math.inf
     if not math.isfinite(ttc):
         ttc = script.trigger.ttc if isinstance(script.trigger, TTCTrigger) else 5.15
     t_cross = script.cross_delay

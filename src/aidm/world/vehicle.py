@@ -23,13 +23,14 @@ import jax.numpy as jnp
 from aidm._model import StrictModel, param
 from aidm import fastmath as fm
 from aidm.fastmath import REFERENCE_PATHS
+from aidm.world.geometry import VEHICLE_LENGTH, VEHICLE_WIDTH
 
 
 class VehicleParams(StrictModel):
     """Geometry and limits of both vehicles (paper Table 1 and the released code)."""
 
-    length: float = param(4.2, "m", "Paper Table 1", "vehicle length", gt=0)
-    width: float = param(1.72, "m", "Paper Table 1", "vehicle width d", gt=0)
+    length: float = param(VEHICLE_LENGTH, "m", "Paper Table 1", "vehicle length", gt=0)
+    width: float = param(VEHICLE_WIDTH, "m", "Paper Table 1", "vehicle width d", gt=0)
     lf: float = param(2.1, "m", "Code (lf)", "centre to front axle", gt=0)
     lr: float = param(2.1, "m", "Code (lr)", "centre to rear axle", gt=0)
     a_max: float = param(8.0, "m/s^2", "Code (a_max)", "acceleration/braking limit", gt=0)
