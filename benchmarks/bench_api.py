@@ -2,7 +2,7 @@
 
 In one process, on one machine:
 
-1. ``aidm bench``'s measurement (``aidm.cli.run_benchmark``: a warm-up run that compiles,
+1. ``aidm bench``'s measurement (``aidm.sim.benchmark.run_benchmark``: a warm-up run that compiles,
    then the same front-to-rear run measured): the median wall time of the driver's step,
    extension and re-plan steps apart, and the compile time;
 2. the same run through ``aidm.HumanDriver.act`` (the public call: input checks, the
@@ -125,7 +125,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--out", type=Path, default=Path(__file__).resolve().parent / "api_results.json")
     args = ap.parse_args(argv)
 
-    from aidm.cli import disable_persistent_cache, json_safe, run_benchmark, write_text_atomic
+    from aidm.io import json_safe, write_text_atomic
+    from aidm.sim.benchmark import disable_persistent_cache, run_benchmark
 
     if not args.compile_cache:
         disable_persistent_cache()

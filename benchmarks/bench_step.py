@@ -1,7 +1,7 @@
 """Wall time of one driver step (extension and re-plan separately) and the compile time.
 
 The same measurement as ``aidm bench``: a warm-up run that compiles, then the same run
-measured (``aidm.cli.run_benchmark``). Writes ``benchmarks/results.json`` next to this file
+measured (``aidm.sim.benchmark.run_benchmark``). Writes ``benchmarks/results.json`` next to this file
 unless ``--out`` says otherwise. The persistent compilation cache is switched off unless
 ``--compile-cache`` is given, so ``compile_s`` measures compilation.
 
@@ -15,15 +15,9 @@ import json
 import sys
 from pathlib import Path
 
-from aidm.cli import (
-    ConfigError,
-    InputError,
-    disable_persistent_cache,
-    json_safe,
-    run_benchmark,
-    setup_front_to_rear,
-    write_text_atomic,
-)
+from aidm.config import ConfigError, InputError, setup_front_to_rear
+from aidm.io import json_safe, write_text_atomic
+from aidm.sim.benchmark import disable_persistent_cache, run_benchmark
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -8,12 +8,12 @@ from typing import Any
 
 def parse_sets(items: list[str]) -> dict[str, Any]:
     """Nested overrides from ``--set section.field=value`` items, read as ``aidm --set`` reads
-    them (``aidm.cli.parse_set``: TOML values, a bare word is a string).
+    them (``aidm.config.parse_set``: TOML values, a bare word is a string).
 
     >>> parse_sets(["planner.n_policies=10", "planner.elite_statistics=raw", "planner.pedals.enabled=false"])
     {'planner': {'n_policies': 10, 'elite_statistics': 'raw', 'pedals': {'enabled': False}}}
     """
-    from aidm.cli import InputError, apply_sets
+    from aidm.config import InputError, apply_sets
 
     try:
         return apply_sets({}, tuple(items))

@@ -60,7 +60,7 @@ def test_sensitivity_dry_run_lists_70400_runs_and_profiles_exist():
     result = runner.invoke(app, ["run", "sensitivity", "--dry-run"])
     assert result.exit_code == 0, result.output
     assert "70400 runs" in result.stdout
-    from aidm.cli import PROFILES
+    from aidm.cli.sweep import PROFILES
 
     assert {"sensitivity", "sensitivity-quick"} <= set(PROFILES)
 

@@ -18,7 +18,9 @@ from typer.testing import CliRunner
 
 import aidm
 from aidm.agent.presets import resolve
-from aidm.cli import ConfigInput, app, load_config, parse_set, resolve_config, to_toml
+from aidm.cli import app
+from aidm.config import ConfigInput, load_config, parse_set, resolve_config
+from aidm.io import to_toml
 from aidm.seeding import run_identity, run_seed
 from aidm.sim.trace import read_parquet
 from aidm.world.scenario import front_to_rear

@@ -153,7 +153,8 @@ def test_animate_bad_scenario_options_exit_2_before_simulating(case, tmp_path, m
 
 
 def test_simulate_group_sends_toml_paths_to_the_file_command():
-    from aidm.cli_scenarios import ScenarioFileGroup, looks_like_scenario_file
+    from aidm.cli.scenarios import looks_like_scenario_file
+    from aidm.cli.simulate import ScenarioFileGroup
 
     assert looks_like_scenario_file("a/b/c.TOML") and not looks_like_scenario_file("lateral-incursion")
     result = runner.invoke(app, ["simulate", "--help"])

@@ -412,7 +412,7 @@ def _read_config(config: Any) -> Any:
     if config is None or isinstance(config, DriverParams):
         return config
     if isinstance(config, (str, Path)):
-        from aidm.cli import InputError as CliInputError, load_config
+        from aidm.config import InputError as CliInputError, load_config
 
         try:
             return load_config(Path(config))

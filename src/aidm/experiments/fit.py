@@ -561,7 +561,7 @@ def run_fit(spec: FitSpec, name: str, base: Path, results: str | Path, *, jobs: 
 
 def best_toml(spec: FitSpec, name: str, best: dict[str, Any]) -> str:
     """The best set as a configuration file for ``--config`` (preset, variant, the fitted values)."""
-    from aidm.cli import to_toml
+    from aidm.io import to_toml
     from aidm.experiments.spec import nest
 
     driver = nest({**spec.overrides, **best["values"]})

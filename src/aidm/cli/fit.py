@@ -1,6 +1,5 @@
-"""The calibration commands of the ``aidm`` command line: ``aidm fit`` and ``aidm gsa``
-(docs/fitting.md, docs/sensitivity.md). ``register(app)`` adds them to the top-level app of
-``aidm.cli``; the work is done in ``aidm.experiments.fit`` and ``aidm.experiments.gsa``.
+"""``aidm fit`` and ``aidm gsa``: calibration and global sensitivity (docs/fitting.md,
+docs/sensitivity.md); the work is done in ``aidm.experiments.fit`` and ``aidm.experiments.gsa``.
 
 - ``aidm fit SPEC``: calibrate parameters (optuna, state in ``<results>/study.sqlite3``,
   resumable), then the training and held-out validation metrics of the best set beside the
@@ -23,18 +22,11 @@ from typing import Any, Optional
 
 import typer
 
+from aidm.cli.common import InputError, check_sweep_inputs, fail, print_error, wide_console
+from aidm.cli.sweep import run_spec
+from aidm.config import dotted_overrides
+
 FIT_HELP = "a fit spec TOML file or a shipped fit (docs/fitting.md)"
-
-
-def register(app: typer.Typer) -> None:
-    app.command("fit")(fit_command)
-    app.command("gsa")(gsa_command)
-
-
-def _cli():
-    from aidm import cli
-
-    return cli
 
 
 def fit_command(
@@ -55,18 +47,17 @@ def fit_command(
 
     from aidm.experiments.fit import FitError, final_table, load_fit, run_fit
 
-    C = _cli()
     try:
-        C._sweep_inputs(jobs, executor, scheduler, None)
+        check_sweep_inputs(jobs, executor, scheduler, None)
         fit, name, base = load_fit(spec)
         results = results if results is not None else Path("results") / name
         if results.exists() and not results.is_dir():
-            raise C.InputError("results", f"{results} exists and is not a folder")
+            raise InputError("results", f"{results} exists and is not a folder")
         plan = _fit_plan(fit, name, base)
-    except C.InputError as e:
-        raise C._fail(e)
+    except InputError as e:
+        raise fail(e)
     except FitError as e:
-        raise C._fail(C.InputError("", str(e)))
+        raise fail(InputError("", str(e)))
     console = Console()
     if dry_run:
         table = Table(title=f"aidm fit {name}: {fit.evaluations} evaluations ({fit.sampler}), batch {fit.batch} → {results}")
@@ -74,7 +65,7 @@ def fit_command(
         table.add_column("value", overflow="fold")
         for k, v in plan.items():
             table.add_row(k, str(v))
-        C._wide_console().print(table)
+        wide_console().print(table)
         return
     from aidm.experiments.store import StoreLocked
 
@@ -82,11 +73,11 @@ def fit_command(
     try:
         out = run_fit(fit, name, base, results, jobs=jobs, executor=executor, scheduler=scheduler, progress=False)
     except FitError as e:
-        raise C._fail(C.InputError("", str(e)))
+        raise fail(InputError("", str(e)))
     except StoreLocked as e:
-        raise C._fail(C.InputError("results", str(e)))
+        raise fail(InputError("results", str(e)))
     except KeyboardInterrupt:
-        C._print_error("interrupted", f"every finished evaluation is stored in {results}; run the same command again to resume")
+        print_error("interrupted", f"every finished evaluation is stored in {results}; run the same command again to resume")
         raise typer.Exit(130)
     table = Table(title=f"aidm fit {name}: best of {out.completed} evaluations = trial {out.best['trial']} "
                         f"(loss {out.best['loss']:.4g}); {out.evaluated} evaluated now, {out.completed - out.evaluated} before "
@@ -95,7 +86,7 @@ def fit_command(
         table.add_column(col, overflow="fold")
     for row in final_table(out.final):
         table.add_row(*row)
-    C._wide_console().print(table)
+    wide_console().print(table)
     from aidm.experiments.ranges import preset_value
 
     for k, v in out.best["values"].items():
@@ -154,24 +145,23 @@ def gsa_command(
     from aidm.experiments import SpecError, load_spec
     from aidm.experiments.gsa import analyse, table_rows, write_outputs
 
-    C = _cli()
     try:
-        C._sweep_inputs(jobs, executor, scheduler, limit)
-        overrides = {".".join(keys): value for keys, value in map(C.parse_set, set_ or ())}
+        check_sweep_inputs(jobs, executor, scheduler, limit)
+        overrides = dotted_overrides(set_)
         loaded = load_spec(spec, overrides)
         if loaded.spec.global_sensitivity is None:
-            raise C.InputError("spec", f"{loaded.source} has no [global_sensitivity] table (run it with aidm run or aidm reproduce)")
-    except C.InputError as e:
-        raise C._fail(e)
+            raise InputError("spec", f"{loaded.source} has no [global_sensitivity] table (run it with aidm run or aidm reproduce)")
+    except InputError as e:
+        raise fail(e)
     except SpecError as e:
-        raise C._fail(C.InputError("", str(e)))
+        raise fail(InputError("", str(e)))
     t0 = time.perf_counter()
     if no_run:
         results = results if results is not None else Path("results") / loaded.name
         if not results.is_dir():
-            raise C._fail(C.InputError("results", f"{results}: no such folder"))
+            raise fail(InputError("results", f"{results}: no such folder"))
     else:
-        loaded, results, _ = C._run_spec(spec, jobs, executor, scheduler, results, limit, False, dry_run, set_)
+        loaded, results, _ = run_spec(spec, jobs, executor, scheduler, results, limit, False, dry_run, set_)
         if dry_run:
             return
     result = analyse(loaded, results)
@@ -188,8 +178,8 @@ def gsa_command(
                           f"{r['sigma']:.3g}", f"[{r['sigma_low']:.3g}, {r['sigma_high']:.3g}]", f"{r['mu']:+.3g}")
         else:
             table.add_row(r["metric"], r["label"], f"{r['S1']:.3g}", f"{r['S1_conf']:.2g}", f"{r['ST']:.3g}", f"{r['ST_conf']:.2g}")
-    C._wide_console().print(table)
+    wide_console().print(table)
     for metric, per in result["results"].items():
         if per.get("reason"):
-            C._print_error(metric, f"not computable: {per['reason']}")
+            print_error(metric, f"not computable: {per['reason']}")
     Console().print("wrote " + ", ".join(str(p) for p in paths.values()))

@@ -1,0 +1,5 @@
+"""``python -m aidm.cli ...``: the same as the ``aidm`` console script."""
+
+from aidm.cli.main import main
+
+main()
