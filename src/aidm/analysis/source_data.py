@@ -14,6 +14,9 @@ Two kinds of files, both the released model's own output:
   accumulation rate lambda. A repeated time marks a re-plan: that row is the new plan's, with
   evidence 0, and the row before it is the extended plan whose evidence crossed 1.
 
+``deposit_targets(name)`` reads the deposit's per-condition target tables (``aidm/data/targets``),
+which the scenario kinds' report rows and figures compare with.
+
 Files are read through ``importlib.resources`` (they work from a wheel as from a checkout).
 """
 
@@ -37,6 +40,13 @@ deposited example runs with per-step components."""
 REWARD_COMPONENTS = ("v_ego", "a_ego", "w_ego", "y_ego", "theta_ego", "gaze", "collision")
 """The deposit's pragmatic components, in the order of ``aidm.agent.preferences.COMPONENTS``
 (speed, effort, steering, lateral, heading, gaze, collision_safety)."""
+
+
+def deposit_targets(name: str) -> list[dict[str, str]]:
+    """The rows of a per-condition target table of the deposit (``aidm/data/targets/<name>``,
+    e.g. ``front_to_rear_baseline.csv``; ``#`` lines are comments), values as strings."""
+    text = resources.files("aidm").joinpath("data", "targets", name).read_text(encoding="utf-8")
+    return list(csv.DictReader(io.StringIO("\n".join(line for line in text.splitlines() if not line.startswith("#")))))
 
 
 def _read(*parts: str) -> list[dict[str, str]]:

@@ -38,40 +38,33 @@ Primitives (small pure functions; every stochastic one takes an explicit
   (Paper, Methods: Statistic significance; docs/model.md §8.5); |SNR| > 3 counts as a
   meaningful difference.
 
-Paper metrics from summary rows (``front_to_rear_metrics``, ``lateral_incursion_metrics``,
-``intersection_metrics``) return ``MetricResult`` objects; a metric whose human data are
-missing has ``mean = None`` and a ``reason``. Our choices there (the paper leaves them open; docs/model.md §8.6):
+The paper's metrics from summary rows are declared by the scenario kinds (``aidm.scenario_kinds``;
+one module per kind, e.g. ``aidm.scenario_kinds.front_to_rear.front_to_rear_metrics``, with the
+definitions and our choices there, docs/model.md §8.6); they return ``MetricResult`` objects built
+with the helpers here (``regression_metric``, ``wasserstein_metric``, ``missing_metric``). What
+loops over the registry:
 
-- I_Delta: x = the condition's bumper-to-bumper time gap, y = ``brake_rt_fit``; only the runs
-  of outcome ``brake_only`` or ``brake_steer`` (``front_to_rear.FIT_OUTCOMES``) with a fitted
-  brake response enter: collisions, lane changes, road departures and steering-only runs are
-  left out, as in the paper's Fig. 6 (decision D4: on the deposit's own points this
-  reproduces the paper's I values, tests/test_source_data.py); support 0.9-3.6 s. I_a: x = ``inverse_ttc_at_brake``, y = ``min_acceleration`` (the Source Data and
-  the human line use the minimum acceleration); ``I_a_slope`` uses the fitted slope
-  ``decel_slope`` instead (the Methods text); support 0-1 1/s.
-- W: per (scenario variant, response) W between the model RTs (runs without that response are
-  excluded) and a pseudo-sample of the human trials rebuilt from the five published
-  percentiles (``human.RTPercentiles.pseudo_sample``, n = the variant's participants), then
-  the mean over the (variant, response) pairs that have model RTs. The bootstrap resamples the
-  model runs and the human pseudo-trials of every pair.
-- D_JS (intersection): categories collision / avoided (the only split the human data have),
-  per variant (rs, rns; speeds pooled), then the mean over variants; the bootstrap resamples
-  the model runs and the 26 human trials of every variant. D_JS of the lateral incursion: not
-  computable (no human counts; ``human.MISSING``).
-- ``mean`` of a bootstrapped metric is the mean of its replicates (the paper's "expected
-  value"); the estimate on the original data is ``detail['estimate']``.
+- ``all_metrics(rows, rng=...)``: every registered kind's metrics, in registration order (one
+  child generator per kind with metrics, so adding a kind does not change the others' draws);
+- ``METRICS`` (key -> (label, unit)) and ``PAPER_FULL_MODEL`` (key -> the paper's Fig. 6 value):
+  read-only mappings over the registry, current on every access (a kind registered later shows
+  in them); ``front_to_rear_metrics``, ``lateral_incursion_metrics``, ``intersection_metrics`` and
+  ``NO_LATERAL_COUNTS`` are the kind modules', importable from here as before.
+
+A metric whose human data are missing has ``mean = None`` and a ``reason``; ``mean`` of a
+bootstrapped metric is the mean of its replicates (the paper's "expected value"); the estimate on
+the original data is ``detail['estimate']``.
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable, Iterable, Mapping, Sequence
+from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any, Protocol
 
 import numpy as np
 
 from aidm.analysis import human
-from aidm.analysis.front_to_rear import FIT_OUTCOMES
 
 N_SAMPLES = 10_000
 """Posterior samples of (alpha, beta) for I, and bootstrap resamples (Paper, Methods)."""
@@ -91,6 +84,10 @@ def _rng(rng: np.random.Generator | int) -> np.random.Generator:
     if isinstance(rng, (int, np.integer)):
         return np.random.default_rng(int(rng))
     raise TypeError("rng must be a numpy.random.Generator or an int seed")
+
+
+as_generator = _rng
+"""``rng`` as a ``numpy.random.Generator`` (a Generator as is, an int as its seed)."""
 
 
 # --- I: regression-residual mean absolute error -------------------------------------------
@@ -369,27 +366,64 @@ class MetricResult:
         return None if self.samples is None else np.percentile(self.samples, q)
 
 
-METRICS: dict[str, tuple[str, str]] = {
-    "I_rt": ("I_Δ: brake RT vs time gap", "s"),
-    "I_decel": ("I_a: min. acceleration vs inverse TTC", "m/s²"),
-    "I_decel_slope": ("I_a (fitted slope) vs inverse TTC", "m/s²"),
-    "JSD_lateral": ("D_JS lateral-incursion outcomes", "bits"),
-    "W_lateral": ("W lateral-incursion RTs", "s"),
-    "JSD_intersection": ("D_JS intersection outcomes", "bits"),
-    "W_intersection": ("W intersection RTs", "s"),
-}
-"""key -> (label, unit) of every fit metric, in the order of the paper's Fig. 6 rows."""
+class RegistryView(Mapping):
+    """A read-only mapping computed (by ``build()``) from the scenario-kind registry on every
+    access, so that it includes kinds registered after it was imported."""
 
-PAPER_FULL_MODEL: dict[str, tuple[float, float | None]] = {
-    "I_rt": (0.02, 0.01),
-    "I_decel": (0.50, 0.06),
-    "W_lateral": (0.46, None),
-    "JSD_intersection": (0.02, None),
-    "W_intersection": (0.38, None),
-}
+    def __init__(self, build: Callable[[], dict[str, Any]], doc: str):
+        self._build = build
+        self.__doc__ = doc
+
+    def __getitem__(self, key: str) -> Any:
+        return self._build()[key]
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(self._build())
+
+    def __len__(self) -> int:
+        return len(self._build())
+
+    def __repr__(self) -> str:
+        return repr(self._build())
+
+
+def _kinds():
+    from aidm import scenario_kinds  # on use: the kind modules import this module
+
+    return scenario_kinds
+
+
+METRICS: Mapping[str, tuple[str, str]] = RegistryView(
+    lambda: {m.key: (m.label, m.unit) for _k, m in _kinds().metrics()},
+    "key -> (label, unit) of every registered fit metric, in registration order (the paper's Fig. 6 rows first).")
+"""key -> (label, unit) of every registered fit metric (``aidm.scenario_kinds``), in registration
+order: the paper's Fig. 6 rows (I_rt, I_decel, I_decel_slope, JSD_lateral, W_lateral,
+JSD_intersection, W_intersection), then those of kinds registered later."""
+
+PAPER_FULL_MODEL: Mapping[str, tuple[float, float | None]] = RegistryView(
+    lambda: {m.key: m.paper for _k, m in _kinds().metrics() if m.paper is not None},
+    "key -> (mean, SD or None) of the paper's full-model values (Fig. 6), from the metrics' declarations.")
 """The paper's Fig. 6 values of the full model, key -> (mean, SD or None where only the mean
-is given): the values named in issue 14 (read from the figure; the text states none), the SDs
-of I_Delta and I_a from the maintainers' decision D4. Shown beside ours as the reference."""
+is given), as the kinds declare them (``Metric.paper``): the values named in issue 14 (read from
+the figure; the text states none), the SDs of I_Delta and I_a from the maintainers' decision D4.
+Shown beside ours as the reference."""
+
+_MOVED = {
+    "front_to_rear_metrics": "aidm.scenario_kinds.front_to_rear",
+    "lateral_incursion_metrics": "aidm.scenario_kinds.lateral_incursion",
+    "intersection_metrics": "aidm.scenario_kinds.intersection",
+    "NO_LATERAL_COUNTS": "aidm.scenario_kinds.lateral_incursion",
+}
+
+
+def __getattr__(name: str) -> Any:
+    # the per-kind metric functions live in their kind modules; they stay importable from here
+    if name in _MOVED:
+        import importlib
+
+        _kinds()
+        return getattr(importlib.import_module(_MOVED[name]), name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
 def finite_or_none(v) -> float | None:
@@ -408,20 +442,22 @@ def ok_rows(rows: Iterable[Mapping[str, Any]], scenario: str) -> list[Mapping[st
     return [r for r in rows if r.get("scenario") == scenario and r.get("status", "ok") == "ok"]
 
 
-def _missing(key: str, n: int, reason: str, **detail) -> MetricResult:
-    label, unit = METRICS[key]
+def missing_metric(key: str, label: str, unit: str, n: int, reason: str, **detail) -> MetricResult:
+    """A metric that cannot be computed: ``mean = sd = None`` and the ``reason``."""
     return MetricResult(key=key, label=label, unit=unit, mean=None, sd=None, n=n, reason=reason, detail=detail)
 
 
-def _regression_metric(key: str, pairs: list[tuple[float, float]], line: human.HumanLine, rng, n_samples) -> MetricResult:
-    label, unit = METRICS[key]
+def regression_metric(key: str, label: str, unit: str, pairs: list[tuple[float, float]], line: human.HumanLine,
+                      rng, n_samples: int) -> MetricResult:
+    """I of the model points ``pairs`` (x, y) against the human ``line`` (``regression_mae`` on
+    the line's support); not computable without points or inside-support points."""
     if not pairs:
-        return _missing(key, 0, "no run with a fitted brake response")
+        return missing_metric(key, label, unit, 0, "no run with a fitted brake response")
     x, y = np.array(pairs, dtype=float).T
     try:
         r = regression_mae(x, y, line.slope, line.intercept, line.support, rng=rng, n_samples=n_samples)
     except ValueError as exc:
-        return _missing(key, len(pairs), str(exc))
+        return missing_metric(key, label, unit, len(pairs), str(exc))
     return MetricResult(
         key=key, label=label, unit=unit, mean=r.mean, sd=r.sd, n=r.n, samples=r.samples,
         detail={"result": r, "n_dropped": r.n_dropped, "line": line, "x": x, "y": y,
@@ -429,31 +465,12 @@ def _regression_metric(key: str, pairs: list[tuple[float, float]], line: human.H
     )
 
 
-def front_to_rear_metrics(rows: Iterable[Mapping[str, Any]], *, rng: np.random.Generator | int,
-                          n_samples: int = N_SAMPLES) -> dict[str, MetricResult]:
-    """I_rt, I_decel and I_decel_slope of the front-to-rear runs among ``rows`` (module doc).
-    Each metric draws from its own child generator, so they do not depend on each other."""
-    gen = _rng(rng)
-    rs = ok_rows(rows, "front-to-rear")
-    braked = [r for r in rs if finite_or_none(r.get("brake_rt_fit")) is not None and r.get("outcome") in FIT_OUTCOMES]
-    rt = [(finite_or_none(r.get("gap")), finite_or_none(r.get("brake_rt_fit"))) for r in braked if finite_or_none(r.get("gap")) is not None]
-    lines = human.front_to_rear_lines()
-
-    def decel(col):
-        return [(finite_or_none(r.get("inverse_ttc_at_brake")), finite_or_none(r.get(col))) for r in braked
-                if finite_or_none(r.get("inverse_ttc_at_brake")) is not None and finite_or_none(r.get(col)) is not None]
-
-    children = gen.spawn(3)
-    return {
-        "I_rt": _regression_metric("I_rt", rt, lines[human.RT_VS_GAP], children[0], n_samples),
-        "I_decel": _regression_metric("I_decel", decel("min_acceleration"), lines[human.DECEL_VS_INVERSE_TTC], children[1], n_samples),
-        "I_decel_slope": _regression_metric("I_decel_slope", decel("decel_slope"), lines[human.DECEL_VS_INVERSE_TTC], children[2], n_samples),
-    }
-
-
-def _wasserstein_metric(key: str, rows: list[Mapping[str, Any]], percentiles: Mapping[tuple[str, str], human.RTPercentiles],
-                        gen: np.random.Generator, n_resamples: int) -> MetricResult:
-    label, unit = METRICS[key]
+def wasserstein_metric(key: str, label: str, unit: str, rows: list[Mapping[str, Any]],
+                       percentiles: Mapping[tuple[str, str], human.RTPercentiles], gen: np.random.Generator,
+                       n_resamples: int) -> MetricResult:
+    """W per (scenario variant, response) between the model RTs of ``rows`` and the human
+    pseudo-sample of each percentile set, bootstrapped, then the mean over the pairs that have
+    model RTs (the others are listed in ``detail['skipped']``)."""
     components, skipped, reps = [], [], []
     for (variant, response), pct in sorted(percentiles.items()):
         model = np.array([v for r in rows if r.get("scenario_variant") == variant
@@ -469,7 +486,7 @@ def _wasserstein_metric(key: str, rows: list[Mapping[str, Any]], percentiles: Ma
                            "model_median": float(np.median(model)), "human_median": pct.median})
         reps.append(b.replicates)
     if not components:
-        return _missing(key, 0, "no model response times in any condition", skipped=skipped)
+        return missing_metric(key, label, unit, 0, "no model response times in any condition", skipped=skipped)
     replicates = np.mean(reps, axis=0)
     return MetricResult(
         key=key, label=label, unit=unit, mean=float(np.mean(replicates)), sd=float(np.std(replicates, ddof=1)),
@@ -478,63 +495,20 @@ def _wasserstein_metric(key: str, rows: list[Mapping[str, Any]], percentiles: Ma
     )
 
 
-NO_LATERAL_COUNTS = "no human outcome counts exist for this scenario (the shipped shares are an inferred envelope, not data)"
-
-
-def lateral_incursion_metrics(rows: Iterable[Mapping[str, Any]], *, rng: np.random.Generator | int,
-                              n_resamples: int = N_SAMPLES) -> dict[str, MetricResult]:
-    """JSD_lateral (not computable: no human outcome counts) and W_lateral (module doc)."""
-    gen = _rng(rng)
-    rs = ok_rows(rows, "lateral-incursion")
-    return {
-        "JSD_lateral": _missing("JSD_lateral", len(rs), NO_LATERAL_COUNTS, missing=human.MISSING["lateral_incursion_outcome_counts"]),
-        "W_lateral": _wasserstein_metric("W_lateral", rs, human.rt_percentiles("lateral-incursion"), gen, n_resamples),
-    }
-
-
-def intersection_metrics(rows: Iterable[Mapping[str, Any]], *, rng: np.random.Generator | int,
-                         n_resamples: int = N_SAMPLES) -> dict[str, MetricResult]:
-    """JSD_intersection (collision vs avoided, per variant, averaged) and W_intersection."""
-    gen = _rng(rng)
-    children = gen.spawn(2)
-    rs = ok_rows(rows, "intersection")
-    key = "JSD_intersection"
-    label, unit = METRICS[key]
-    components, reps = [], []
-    for variant, h in sorted(human.intersection_outcomes().items()):
-        model = np.array([1 if r.get("outcome") == "collision" else 0 for r in rs
-                          if r.get("scenario_variant") == variant and r.get("outcome") is not None])
-        if model.size == 0:
-            continue
-        humans = np.array([1] * h.counts["collision"] + [0] * h.counts["avoided"])
-
-        def stat(m, hh):
-            pm, ph = m.mean(axis=-1), hh.mean(axis=-1)
-            return jensen_shannon(np.stack([pm, 1 - pm], -1), np.stack([ph, 1 - ph], -1))
-
-        b = bootstrap([model, humans], stat, rng=children[0], n_resamples=n_resamples, vectorized=True)
-        components.append({"variant": variant, "n_model": int(model.size), "n_human": int(humans.size),
-                           "model_collision_share": float(model.mean()), "human_collision_share": float(humans.mean()),
-                           "estimate": b.estimate, "mean": b.mean, "sd": b.sd})
-        reps.append(b.replicates)
-    if components:
-        replicates = np.mean(reps, axis=0)
-        jsd = MetricResult(key=key, label=label, unit=unit, mean=float(np.mean(replicates)),
-                           sd=float(np.std(replicates, ddof=1)), n=sum(c["n_model"] for c in components), samples=replicates,
-                           detail={"estimate": float(np.mean([c["estimate"] for c in components])), "components": components,
-                                   "categories": human.INTERSECTION_CATEGORIES})
-    else:
-        jsd = _missing(key, 0, "no intersection run with an outcome")
-    return {key: jsd, "W_intersection": _wasserstein_metric("W_intersection", rs, human.rt_percentiles("intersection"), children[1], n_resamples)}
-
-
 def all_metrics(rows: Iterable[Mapping[str, Any]], *, rng: np.random.Generator | int,
                 n_samples: int = N_SAMPLES) -> dict[str, MetricResult]:
-    """Every metric of ``METRICS`` for one set of runs (one variant and parameter set)."""
+    """Every metric of ``METRICS`` for one set of runs (one variant and parameter set): each
+    registered kind with metrics computes its own (``ScenarioKind.compute_metrics``) from its
+    own child generator (``rng.spawn``, in registration order), ordered as ``METRICS``."""
+    registry = _kinds()
     rows = list(rows)
     gen = _rng(rng)
-    a, b, c = gen.spawn(3)
-    out = {**front_to_rear_metrics(rows, rng=a, n_samples=n_samples),
-           **lateral_incursion_metrics(rows, rng=b, n_resamples=n_samples),
-           **intersection_metrics(rows, rng=c, n_resamples=n_samples)}
-    return {k: out[k] for k in METRICS}
+    with_metrics = [k for k in registry.kinds() if k.metrics]
+    out: dict[str, MetricResult] = {}
+    for kind, child in zip(with_metrics, gen.spawn(len(with_metrics))):
+        got = dict(kind.compute_metrics(rows, rng=child, n_samples=n_samples))
+        missing = [m.key for m in kind.metrics if m.key not in got]
+        if missing:
+            raise ValueError(f"scenario kind {kind.name!r}: compute_metrics returned no {', '.join(missing)}")
+        out.update({m.key: got[m.key] for m in kind.metrics})
+    return out

@@ -12,8 +12,18 @@ docs/experiments.md describes the formats and the commands.
 
 from aidm.experiments.expand import Run, expand, sweep_seed
 from aidm.experiments.spec import SpecError, load_spec, parse_spec, shipped_specs
-from aidm.experiments.store import SUMMARY_COLUMNS, SUMMARY_SCHEMA, Store
+from aidm.experiments.store import Store
 from aidm.experiments.sweep import run_sweep
+
+
+def __getattr__(name):
+    # generated from the scenario-kind registry on every access (aidm.experiments.store)
+    if name in ("SUMMARY_COLUMNS", "SUMMARY_SCHEMA"):
+        from aidm.experiments import store
+
+        return getattr(store, name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
 
 __all__ = [
     "Run", "expand", "sweep_seed", "SpecError", "load_spec", "parse_spec", "shipped_specs",

@@ -130,9 +130,10 @@ class Run:
 
 
 def _registry():
-    from aidm.world import scenarios_lib
+    """Kind name -> builder of the registered scenario kinds (``aidm.scenario_kinds``)."""
+    from aidm import scenario_kinds
 
-    return scenarios_lib.SCENARIOS
+    return scenario_kinds.builders()
 
 
 def _with_steps(scenario: Scenario, n_steps: int | None) -> Scenario:

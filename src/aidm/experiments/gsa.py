@@ -47,6 +47,7 @@ import io
 import json
 import math
 import re
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal, Optional, Union
@@ -54,6 +55,7 @@ from typing import Any, Literal, Optional, Union
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
 
+from aidm import scenario_kinds
 from aidm.analysis import statistics as S
 from aidm.experiments.ranges import TUNED, ParamRange, range_problems
 from aidm.experiments.spec import ParamSet, Spec, SpecError, format_errors
@@ -63,12 +65,14 @@ LABEL_RE = re.compile(r"^(morris|sobol|trial)-\d{4,}$")
 OUTPUT_JSON = "global_sensitivity.json"
 OUTPUT_CSV = "global_sensitivity.csv"
 OUTPUT_PNG = "global_sensitivity.png"
-METRIC_SCENARIO = {
-    "I_rt": "front-to-rear", "I_decel": "front-to-rear", "I_decel_slope": "front-to-rear",
-    "W_lateral": "lateral-incursion", "JSD_intersection": "intersection", "W_intersection": "intersection",
-}
-"""The computable fit metrics and the scenario whose runs give them (D_JS of the lateral
-incursion has no human counts; ``statistics.NO_LATERAL_COUNTS``)."""
+METRIC_SCENARIO: Mapping[str, str] = S.RegistryView(
+    lambda: {m.key: k.name for k, m in scenario_kinds.metrics() if m.computable},
+    "metric key -> the scenario kind whose runs give it, for the computable metrics")
+"""The computable fit metrics and the scenario kind whose runs give them, from the registry
+(``aidm.scenario_kinds``; ``Metric.computable``): I_rt, I_decel, I_decel_slope (front-to-rear),
+W_lateral (lateral-incursion), JSD_intersection, W_intersection (intersection), then those of
+kinds registered later. D_JS of the lateral incursion has no human counts
+(``statistics.NO_LATERAL_COUNTS``)."""
 MAX_POINTS = 100_000
 
 

@@ -22,7 +22,7 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
-from aidm.experiments.store import SUMMARY_SCHEMA
+from aidm.experiments.store import summary_schema
 
 READING_STATEMENTS = ("SELECT", "EXPLAIN")
 """DuckDB statement types ``query`` executes (``DESCRIBE``, ``SHOW``, ``SUMMARIZE`` parse as SELECT)."""
@@ -55,7 +55,7 @@ def connect(results: str | Path, *, read_only: bool = True):
     if summaries:
         con.execute(f"CREATE VIEW summaries AS SELECT * FROM read_parquet({_sql_list(summaries)}, union_by_name = true)")
     else:
-        con.register("_empty_summaries", SUMMARY_SCHEMA.empty_table())
+        con.register("_empty_summaries", summary_schema().empty_table())
         con.execute("CREATE VIEW summaries AS SELECT * FROM _empty_summaries")
     if runs:
         con.execute(

@@ -1,8 +1,8 @@
 """Experiment specifications as data: TOML files validated by pydantic (docs/experiments.md).
 
-A specification is a list of *blocks*; a block is one scenario (a name of the
-``aidm.world.scenarios_lib.SCENARIOS`` registry with keyword arguments, or a scenario TOML
-file) x a grid of the scenario's keyword arguments x driver variants x parameter sets x
+A specification is a list of *blocks*; a block is one scenario (the name of a registered
+scenario kind with a builder, ``aidm.scenario_kinds.builders()``, with keyword arguments, or a
+scenario TOML file) x a grid of the scenario's keyword arguments x driver variants x parameter sets x
 repetitions. Example::
 
     name = "my-study"
@@ -218,7 +218,7 @@ class Block(_Strict):
     """One scenario x grid x variants x parameter sets x repetitions."""
 
     name: Optional[str] = Field(None, description="label of the block (default: the scenario)")
-    scenario: str = Field(description="registry name (front-to-rear, lateral-incursion, intersection, benign) or a scenario TOML file / shipped scenario name")
+    scenario: str = Field(description="a registered scenario kind (aidm.scenario_kinds: front-to-rear, lateral-incursion, intersection, benign, ...) or a scenario TOML file / shipped scenario name")
     kwargs: dict[str, Any] = Field(default_factory=dict, description="fixed builder arguments")
     grid: dict[str, list[Any]] = Field(default_factory=dict, description="builder argument -> values (Cartesian product)")
     variants: list[str] = Field(default_factory=lambda: ["full"], min_length=1)

@@ -13,6 +13,15 @@ under a final name; a sweep that is killed can leave ``.tmp-*`` files behind, an
 sweep on the folder removes them before it starts (it holds the lock, so they cannot belong
 to a live writer). Only the sweep's coordinating process writes; workers return their results
 to it.
+
+The summary columns (``SUMMARY_SCHEMA``, ``SUMMARY_COLUMNS``, ``UNITS``; or ``summary_schema()``,
+``summary_columns()``, ``units()``) are generated from the store's own columns
+(``BOOKKEEPING_FIELDS``) and the fields the scenario kinds declare (``aidm.scenario_kinds``), on
+every access: a kind registered later adds its columns. Times [s], accelerations [m/s^2], inverse
+TTC [1/s]; rows of status ``error`` hold null measurements (``collided``/``departed`` included)
+and the error message. With the built-in kinds the schema is the one the store has always had
+(tests/test_scenario_registry.py checks it column by column), so existing stores stay readable;
+readers union files by column name (a column a file lacks reads as null).
 """
 
 from __future__ import annotations
@@ -27,50 +36,66 @@ from typing import Any, Iterable
 import pyarrow as pa
 import pyarrow.parquet as pq
 
+from aidm import scenario_kinds as K
+from aidm.scenario_kinds import Field
+
 TMP_PREFIX = ".tmp-"
 LOCK_NAME = ".aidm-sweep.lock"
 
-SUMMARY_SCHEMA = pa.schema([
-    ("run_key", pa.string()),
-    ("spec", pa.string()),
-    ("scenario", pa.string()),
-    ("scenario_variant", pa.string()),
-    ("speed", pa.float64()),
-    ("gap", pa.float64()),
-    ("variant", pa.string()),
-    ("param_set", pa.string()),
-    ("repetition", pa.int64()),
-    ("seed", pa.int64()),
-    ("status", pa.string()),
-    ("error", pa.string()),
-    ("outcome", pa.string()),
-    ("brake_rt", pa.float64()),
-    ("steer_rt", pa.float64()),
-    ("brake_onset", pa.float64()),
-    ("perception_delay", pa.float64()),
-    ("detection_prediction", pa.float64()),
-    ("first_replan_after_onset", pa.float64()),
-    ("min_acceleration", pa.float64()),
-    ("brake_rt_fit", pa.float64()),
-    ("decel_slope", pa.float64()),
-    ("inverse_ttc_at_brake", pa.float64()),
-    ("collided", pa.bool_()),
-    ("departed", pa.bool_()),
-    ("wall_s", pa.float64()),
-    ("version", pa.string()),
-    ("config_json", pa.string()),
-])
-"""Columns of a summary row (times [s], accelerations [m/s^2], inverse TTC [1/s]); the
-measurement columns are defined in ``aidm.analysis.summaries``. Rows of status ``error``
-hold null measurements (``collided``/``departed`` included) and the error message."""
+BOOKKEEPING_HEAD: tuple[Field, ...] = (
+    Field("run_key", str, None, "SHA-256 of the run's version, configuration, scenario and seed (aidm.experiments.expand)"),
+    Field("spec", str, None, "the spec's name"),
+)
+BOOKKEEPING_MID: tuple[Field, ...] = (
+    Field("variant", str, None, "the driver (ablation) variant"),
+    Field("param_set", str, None, "the parameter set's label (default: the unchanged configuration)"),
+    Field("repetition", int, None, "the repetition number within its condition"),
+    Field("seed", int, None, "the run's seed (aidm.seeding)"),
+    Field("status", str, None, "ok or error"),
+    Field("error", str, None, "the exception's type and message of a failed run, else null"),
+)
+BOOKKEEPING_TAIL: tuple[Field, ...] = (
+    Field("wall_s", float, "s", "wall time of the run in its worker"),
+    Field("version", str, None, "the aidm version that computed the run"),
+    Field("config_json", str, None, "the resolved configuration as canonical JSON (what aidm simulate --config reads)"),
+)
+BOOKKEEPING_FIELDS = BOOKKEEPING_HEAD + BOOKKEEPING_MID + BOOKKEEPING_TAIL
+"""The store's own columns (``aidm.scenario_kinds.RESERVED``: no scenario kind may declare them)."""
 
-SUMMARY_COLUMNS = tuple(SUMMARY_SCHEMA.names)
 
-UNITS = {
-    "speed": "m/s", "gap": "s", "brake_rt": "s", "steer_rt": "s", "brake_onset": "s", "perception_delay": "s", "detection_prediction": "s",
-    "first_replan_after_onset": "s", "min_acceleration": "m/s^2", "brake_rt_fit": "s", "decel_slope": "m/s^2",
-    "inverse_ttc_at_brake": "1/s", "wall_s": "s",
-}
+def summary_fields() -> tuple[Field, ...]:
+    """Every column of a summary row, in order: ``run_key``, ``spec``, the registry's
+    description columns (``scenario``, ``scenario_variant``, ``speed``, ``gap``), ``variant``,
+    ``param_set``, ``repetition``, ``seed``, ``status``, ``error``, the registry's measurement
+    columns (``aidm.scenario_kinds.measurement_fields()``), ``wall_s``, ``version``, ``config_json``."""
+    return BOOKKEEPING_HEAD + K.DESCRIPTION_FIELDS + BOOKKEEPING_MID + K.measurement_fields() + BOOKKEEPING_TAIL
+
+
+def summary_schema() -> pa.Schema:
+    """The Arrow schema of a summary row (``summary_fields()``; generated from the registry)."""
+    return pa.schema([(f.name, f.arrow_type()) for f in summary_fields()])
+
+
+def summary_columns() -> tuple[str, ...]:
+    return tuple(f.name for f in summary_fields())
+
+
+def units() -> dict[str, str]:
+    """Column -> unit of the columns that have one (times [s], accelerations [m/s^2], inverse
+    TTC [1/s], speed [m/s]), in column order; written into every summary file's metadata."""
+    return {f.name: f.unit for f in summary_fields() if f.unit}
+
+
+def __getattr__(name: str) -> Any:
+    # SUMMARY_SCHEMA, SUMMARY_COLUMNS and UNITS are generated from the scenario-kind registry on
+    # every access (a kind registered later adds its columns)
+    if name == "SUMMARY_SCHEMA":
+        return summary_schema()
+    if name == "SUMMARY_COLUMNS":
+        return summary_columns()
+    if name == "UNITS":
+        return units()
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
 class StoreLocked(RuntimeError):
@@ -85,11 +110,12 @@ def _file_mode() -> int:
 
 def summary_table(row: dict[str, Any]) -> pa.Table:
     """A one-row table of ``SUMMARY_SCHEMA`` (missing keys are null; unknown keys refused)."""
-    extra = set(row) - set(SUMMARY_COLUMNS)
+    columns = summary_columns()
+    extra = set(row) - set(columns)
     if extra:
         raise ValueError(f"summary row has unknown columns: {', '.join(sorted(extra))}")
-    table = pa.Table.from_pylist([{k: row.get(k) for k in SUMMARY_COLUMNS}], schema=SUMMARY_SCHEMA)
-    meta = {b"aidm.units": json.dumps(UNITS).encode()}
+    table = pa.Table.from_pylist([{k: row.get(k) for k in columns}], schema=summary_schema())
+    meta = {b"aidm.units": json.dumps(units()).encode()}
     return table.replace_schema_metadata(meta)
 
 

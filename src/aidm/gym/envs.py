@@ -254,20 +254,18 @@ class AIDMEnv(gymnasium.Env):
 
     def _response_times(self) -> tuple[float | None, float | None]:
         """Brake and steer RTs so far [s], from the onset ``summarise`` uses for this scenario
-        (front-to-rear: the lead's braking onset; lateral incursion and benign: the
-        incursion trigger; others: the scenario's ``onset_time``); cheaper than ``summarise``."""
-        from aidm.analysis import front_to_rear, lateral_incursion
+        (its kind's ``onset``: front-to-rear the lead's braking onset, lateral incursion and
+        benign the incursion trigger; others: the scenario's ``onset_time``); cheaper than
+        ``summarise``."""
+        from aidm import scenario_kinds
         from aidm.analysis import responses as R
-        from aidm.analysis.summaries import scenario_kind
 
         tr = self._loop.trace(particles=False)
-        kind = scenario_kind(self.scenario)
-        if kind == "front-to-rear":
-            onset = front_to_rear.lead_onset_time(tr)
+        kind = scenario_kinds.kind_of(self.scenario)
+        if kind.onset is not None:  # the kind's own onset (ScenarioKind.onset)
+            onset = kind.onset(tr, self.scenario)
             if onset is None:
                 return None, None
-        elif kind in ("lateral-incursion", "benign"):
-            onset = lateral_incursion.incursion_onset(tr)
         else:
             onset = self.scenario.onset_time
         return R.brake_response_time(tr, onset), R.steer_response_time(tr, onset)

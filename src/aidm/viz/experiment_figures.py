@@ -22,6 +22,12 @@ an Agg canvas (no pyplot, no global backend switch); ``png_bytes`` renders one a
 - ``sensitivity_boxplots``: per parameter and metric, box plots of the metric's sampling
   distribution with whiskers at its 5th and 95th percentiles over the parameter's values, the
   published value marked and |SNR| > 3 differences from it highlighted (Figs. 7-8).
+- ``front_to_rear_figures`` / ``lateral_incursion_figures`` / ``intersection_figures``: the
+  figures the report shows of each kind (the kinds name them as ``ScenarioKind.figures``):
+  ``(rows, metrics, variant) -> [(figure, alt text, caption)]``.
+
+``SCENARIO_VARIANTS`` (kind -> its scenario variants, the order of the bars and boxes) is the
+registry's (``aidm.scenario_kinds.scenario_variants()``), current on every access.
 """
 
 from __future__ import annotations
@@ -38,7 +44,9 @@ import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
+from aidm import scenario_kinds as K
 from aidm.analysis import human
+from aidm.analysis.source_data import deposit_targets
 from aidm.analysis.statistics import METRICS, SNR_THRESHOLD, MetricResult, RegressionMAE
 from aidm.analysis.statistics import finite_or_none as _num
 
@@ -47,7 +55,16 @@ VARIANT_ORDER = (
     "no-looming-threshold", "no-norms", "no-epistemic", "policies-x10",
 )
 """The paper's panel order (Fig. 6 a-h), then the 10x-policies run; other names follow sorted."""
-SCENARIO_VARIANTS = {"lateral-incursion": ("steep", "medium", "shallow"), "intersection": ("rs", "rns")}
+FULL = "full"
+"""The full model: the variant whose runs the deposit's targets describe."""
+
+
+def __getattr__(name: str):
+    # kind -> scenario variants of the registered kinds (aidm.scenario_kinds), on every access
+    if name == "SCENARIO_VARIANTS":
+        return K.scenario_variants()
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+# SCENARIO_VARIANTS (kind -> its scenario variants) comes from the registry: see __getattr__ below
 OUTCOME_CLASSES = {
     "lateral-incursion": ("passed_left", "passed_right", "collision"),
     "intersection": ("avoided_by_steering", "avoided_by_braking", "collision"),
@@ -203,7 +220,7 @@ def decel_vs_inverse_ttc(rows: Iterable[Mapping[str, Any]], result: RegressionMA
 
 def _variants_of(rows, scenario) -> list[str]:
     present = {r.get("scenario_variant") for r in rows if r.get("scenario_variant") is not None}
-    known = [v for v in SCENARIO_VARIANTS.get(scenario, ()) if v in present]
+    known = [v for v in K.scenario_variants().get(scenario, ()) if v in present]
     return known + sorted(present - set(known))
 
 
@@ -222,6 +239,8 @@ def outcome_bars(rows: Iterable[Mapping[str, Any]], scenario: str,
         _empty(ax, f"no {scenario} runs")
         return fig
     classes = list(OUTCOME_CLASSES.get(scenario, ()))
+    if not classes and scenario in K.names():
+        classes = list(K.get(scenario).outcomes)
     for r in rs:
         if r.get("outcome") is not None and r["outcome"] not in classes:
             classes.append(r["outcome"])
@@ -276,7 +295,7 @@ def rt_boxplots(rows: Iterable[Mapping[str, Any]], scenario: str) -> Figure:
     rs = _ok(rows, scenario)
     pct = human.rt_percentiles(scenario)
     fig = _figure(7.5, 3.4)
-    variants = _variants_of(rs, scenario) or [v for v in SCENARIO_VARIANTS.get(scenario, ())]
+    variants = _variants_of(rs, scenario) or list(K.scenario_variants().get(scenario, ()))
     for j, response in enumerate(("brake", "steer")):
         ax = fig.add_subplot(1, 2, j + 1)
         model_stats, human_stats, pos_m, pos_h, ticks = [], [], [], [], []
@@ -459,3 +478,54 @@ def sensitivity_boxplots(table: Mapping[str, Mapping[str, MetricResult]], defaul
                            + ("\ndashed/grey: published value; orange *: |SNR| > 3 vs published" if default is not None else "")),
                  fontsize=9)
     return fig
+
+
+# --- the scenario kinds' figures for the report (ScenarioKind.figures) ---------------------------
+
+
+def _result(metrics: Mapping[str, MetricResult], key: str) -> RegressionMAE | None:
+    m = metrics.get(key)
+    return m.detail.get("result") if m is not None and m.available else None
+
+
+def front_to_rear_figures(rows: Sequence[Mapping[str, Any]], metrics: Mapping[str, MetricResult],
+                          variant: str) -> list[tuple[Figure, str, str]]:
+    """The report's front-to-rear figures of one variant's runs: P(brake only) vs gap (with the
+    deposit's shares for the full model), brake RT vs gap and deceleration vs inverse TTC (with
+    the model's I regressions)."""
+    targets = deposit_targets("front_to_rear_baseline.csv") if variant == FULL else None
+    return [
+        (p_brake_only_vs_gap(rows, targets), "P(brake only) vs gap",
+         "Front-to-rear: share of brake-only runs per condition (denominator: all finished runs); dashed: deposit."),
+        (brake_rt_vs_gap(rows, _result(metrics, "I_rt")), "brake RT vs gap",
+         "Brake RT (piecewise-linear fit) vs initial time gap, human line on its support (shaded), model MAP regression dashed."),
+        (decel_vs_inverse_ttc(rows, _result(metrics, "I_decel")), "deceleration vs inverse TTC",
+         "Minimum acceleration vs inverse TTC at brake onset with the human line and the model MAP regression."),
+    ]
+
+
+def _outcome_and_rt_figures(rows, scenario: str, targets) -> list[tuple[Figure, str, str]]:
+    return [
+        (outcome_bars(rows, scenario, targets), f"{scenario} outcomes", f"{scenario}: outcome shares, model (left) and human (right)."),
+        (rt_boxplots(rows, scenario), f"{scenario} response times",
+         f"{scenario}: brake and steer RTs, model box (min–max whiskers) beside the human percentiles (0/25/50/75/100)."),
+    ]
+
+
+def lateral_incursion_figures(rows: Sequence[Mapping[str, Any]], metrics: Mapping[str, MetricResult],
+                              variant: str) -> list[tuple[Figure, str, str]]:
+    """The report's lateral-incursion figures: outcome shares (the deposit's for the full model
+    and the 10x-policies run) and RT box plots beside the human percentiles."""
+    targets = None
+    if variant in (FULL, "policies-x10"):
+        pol = "100" if variant == FULL else "1000"
+        targets = {t["variant"]: {"passed_left": float(t["passed_left"]), "passed_right": float(t["passed_right"]),
+                                  "collision": float(t["collision"])}
+                   for t in deposit_targets("lateral_incursion_baseline.csv") if t["policies"] == pol}
+    return _outcome_and_rt_figures(rows, "lateral-incursion", targets)
+
+
+def intersection_figures(rows: Sequence[Mapping[str, Any]], metrics: Mapping[str, MetricResult],
+                         variant: str) -> list[tuple[Figure, str, str]]:
+    """The report's intersection figures: outcome shares beside the human counts and RT box plots."""
+    return _outcome_and_rt_figures(rows, "intersection", None)

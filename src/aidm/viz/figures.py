@@ -82,8 +82,8 @@ def other_name(trace: Trace) -> str:
 
 def road_of(trace: Trace) -> StraightRoad:
     """The road a trace was simulated on: ``meta["road"]`` (written by ``aidm simulate``),
-    else rebuilt from the scenario name and condition for the registry scenarios, else the
-    default ``StraightRoad``."""
+    else rebuilt from the scenario name and condition by its kind's builder
+    (``aidm.scenario_kinds.build_from_name``), else the default ``StraightRoad``."""
     meta = trace.meta
     if isinstance(meta.get("road"), Mapping):
         try:
@@ -93,16 +93,9 @@ def road_of(trace: Trace) -> StraightRoad:
     name = str(meta.get("scenario", ""))
     cond = meta.get("condition") or {}
     try:
-        from aidm.world import scenarios_lib as S
+        from aidm import scenario_kinds
 
-        if name == "front-to-rear" and cond:
-            return S.front_to_rear(float(cond["speed"]), float(cond["gap"]), n_steps=1).road
-        if name.startswith("lateral-incursion-"):
-            return S.lateral_incursion(name.rsplit("-", 1)[1], n_steps=1).road
-        if name == "benign":
-            return S.benign(n_steps=1).road
-        if name.startswith("intersection-"):
-            return S.intersection(name.rsplit("-", 1)[1], float(cond.get("speed", 15.5)), n_steps=1).road
+        return scenario_kinds.build_from_name(name, cond, n_steps=1).road
     except (KeyError, TypeError, ValueError):
         pass
     return StraightRoad()

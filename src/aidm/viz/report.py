@@ -34,10 +34,8 @@ candidates, ``gsa.is_design_label``, are left out of those).
 from __future__ import annotations
 
 import base64
-import csv
 import datetime as _dt
 import html
-import io
 import json
 import os
 import tempfile
@@ -45,24 +43,24 @@ import zlib
 from collections import Counter, defaultdict
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass
-from importlib import resources
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 import aidm
+from aidm import scenario_kinds as K
 from aidm.analysis import human
 from aidm.analysis import statistics as S
+from aidm.analysis.source_data import deposit_targets
 from aidm.experiments.gsa import is_design_label
 from aidm.experiments.gsa import report_section as gsa_report_section
 from aidm.viz import experiment_figures as F
 
 DEFAULT_PARAM_SET = "default"
 BASE_VARIANT = "full"
-DEPOSIT_AGGREGATES = {"brake_onset_median": 1.20, "replan_median": 0.80}
-"""s: medians over the 896 deposited front-to-rear baseline runs (the review's aggregates
-of the deposit); not derivable from the per-condition table."""
+DEPOSIT_AGGREGATES = K.front_to_rear.DEPOSIT_AGGREGATES
+"""s: medians over the 896 deposited front-to-rear baseline runs (declared by the front-to-rear kind)."""
 MAX_FAILURES_SHOWN = 200
 MAX_CONFIGS_SHOWN = 30
 
@@ -116,8 +114,7 @@ def load_summaries(results_dir: str | os.PathLike, engine: str = "auto") -> list
 
 
 def _targets(name: str) -> list[dict[str, str]]:
-    text = resources.files("aidm").joinpath("data", "targets", name).read_text(encoding="utf-8")
-    return list(csv.DictReader(io.StringIO("\n".join(l for l in text.splitlines() if not l.startswith("#")))))
+    return deposit_targets(name)
 
 
 # --- cells of the table -------------------------------------------------------------------------
@@ -190,80 +187,54 @@ def _of(rows, scenario, variant=None):
 
 
 def _fmt_share(x: float) -> str:
-    return f"{100 * x:.1f} %"
+    return K.share_text(x)
+
+
+def _matches(value: Any, want: Any) -> bool:
+    """A column value against a ``Descriptive.where`` value (numbers as finite floats)."""
+    if isinstance(want, (int, float)) and not isinstance(want, bool):
+        return S.finite_or_none(value) == want
+    return value == want
+
+
+def _descriptive_spec(kind: K.ScenarioKind, section: str, d: K.Descriptive) -> RowSpec:
+    """The report row of a kind's ``Descriptive`` declaration."""
+
+    def select(rows):
+        return [r for r in S.ok_rows(rows, kind.name) if all(_matches(r.get(k), v) for k, v in d.where.items())]
+
+    if d.statistic == "share":
+        def compute(rows, rng, n, m):
+            return _share_cell([r.get(d.field) == d.value for r in select(rows) if not (d.skip_missing and r.get(d.field) is None)], rng, n)
+    else:
+        def compute(rows, rng, n, m):
+            return _median_cell([r.get(d.field) for r in select(rows)], rng, n, d.what)
+    return RowSpec(section, d.label, d.unit, d.human, d.target, compute)
+
+
+def _kind_rows(kind: K.ScenarioKind) -> list[K.Descriptive]:
+    """A kind's descriptive rows: its ``report_rows()``, else the median of each of its own
+    numeric fields (kinds without either have no section)."""
+    if kind.report_rows is not None:
+        return list(kind.report_rows())
+    return [K.Descriptive(f"median {f.name}", f.unit or "-", "median", f.name, human="—", target="—", what=f"runs with {f.name}")
+            for f in kind.fields if f.type in (float, int)]
 
 
 def _row_specs() -> list[RowSpec]:
+    """The reproduction table's rows: every registered fit metric, then each registered kind's
+    section (``report_title``, default its name) of descriptive rows, in registration order."""
     specs: list[RowSpec] = []
-    lines = human.front_to_rear_lines()
-    rt_line, dec_line = lines[human.RT_VS_GAP], lines[human.DECEL_VS_INVERSE_TTC]
     fig6 = "Fig. 6 only (no number in the text)"
-    line_text = lambda l: (f"{l.intercept:+.3g} {l.slope:+.3g}·x on [{l.x_min:g}, {l.x_max:g}] ({l.source_study}; "  # noqa: E731
-                           f"back-calculated, {l.confidence})")
-    human_text = {
-        "I_rt": line_text(rt_line), "I_decel": line_text(dec_line), "I_decel_slope": line_text(dec_line),
-        "JSD_lateral": "no human counts: " + human.MISSING["lateral_incursion_outcome_counts"],
-        "W_lateral": "RT percentiles, Johnson et al. 2025 (21–22 per variant)",
-        "JSD_intersection": "RS 0/26, RNS 15/26 collided (Ziraldo et al. 2020)",
-        "W_intersection": "RT percentiles, Ziraldo et al. 2020 (26 per variant)",
-    }
-    for key, (label, unit) in S.METRICS.items():
-        paper = S.PAPER_FULL_MODEL.get(key)
+    for _kind, metric in K.metrics():
+        paper = metric.paper
         target = fig6 if paper is None else (f"full model {paper[0]:.2f}" + ("" if paper[1] is None else f" ± {paper[1]:.2f}")
                                              + " (Fig. 6)")
-        specs.append(RowSpec("Fit to human data (lower is better)", label, unit, human_text[key], target,
-                             lambda rows, rng, n, m, key=key: _metric_cell(m.get(key)), lower_is_better=True))
-
-    f2r_t = _targets("front_to_rear_baseline.csv")
-    sec = "Front-to-rear (deposit-style measures)"
-    coll = np.mean([float(t["collision"]) for t in f2r_t])
-    specs.append(RowSpec(sec, "collision rate", "%", "—", f"{_fmt_share(coll)} (deposit, 896 runs; only at the 0.5 s gap)",
-                         lambda rows, rng, n, m: _share_cell([r.get("outcome") == "collision" for r in _of(rows, "front-to-rear")], rng, n)))
-    for speed in (10.0, 15.0, 20.0, 25.0):
-        t = np.mean([float(x["brake_only"]) for x in f2r_t if float(x["speed_mps"]) == speed])
-        specs.append(RowSpec(sec, f"P(brake only) at {speed:g} m/s", "%", "—", f"{_fmt_share(t)} (deposit, mean over gaps)",
-                             lambda rows, rng, n, m, speed=speed: _share_cell(
-                                 [r.get("outcome") == "brake_only" for r in _of(rows, "front-to-rear") if S.finite_or_none(r.get("speed")) == speed], rng, n)))
-    specs.append(RowSpec(sec, "median brake onset (a ≤ −1 m/s²) after lead onset", "s", "—",
-                         f"{DEPOSIT_AGGREGATES['brake_onset_median']:.2f} (deposit proxy)",
-                         lambda rows, rng, n, m: _median_cell([r.get("brake_onset") for r in _of(rows, "front-to-rear")], rng, n, "braking runs")))
-    specs.append(RowSpec(sec, "median first re-plan after lead onset", "s", "—", f"{DEPOSIT_AGGREGATES['replan_median']:.2f} (deposit)",
-                         lambda rows, rng, n, m: _median_cell([r.get("first_replan_after_onset") for r in _of(rows, "front-to-rear")], rng, n, "re-plans")))
-    specs.append(RowSpec(sec, "median brake RT, piecewise-linear fit", "s",
-                         f"line {rt_line(0.9):.2f}–{rt_line(3.6):.2f} s over gaps 0.9–3.6 s", "RT ≈ 1 s, flat for gaps 0.5–1.5 s, rising with the gap (Paper)",
-                         lambda rows, rng, n, m: _median_cell([r.get("brake_rt_fit") for r in _of(rows, "front-to-rear")], rng, n, "fitted brake responses")))
-
-    li_t = _targets("lateral_incursion_baseline.csv")
-    bounds = human.lateral_incursion_outcome_bounds()
-    li_pct = human.rt_percentiles("lateral-incursion")
-    sec = "Lateral incursion"
-    for v in ("steep", "medium", "shallow"):
-        for cls, col in (("collision", "collision"), ("passed_left", "passed_left")):
-            tv = {t["policies"]: float(t[col]) for t in li_t if t["variant"] == v}
-            lo, hi = bounds[v].shares[cls]
-            specs.append(RowSpec(sec, f"{v}: {cls} share", "%", f"no counts (inferred envelope {_fmt_share(lo)}–{_fmt_share(hi)}, not data)",
-                                 f"full {_fmt_share(tv['100'])}; policies-x10 {_fmt_share(tv['1000'])} (deposit, 64 runs)",
-                                 lambda rows, rng, n, m, v=v, cls=cls: _share_cell([r.get("outcome") == cls for r in _of(rows, "lateral-incursion", v)
-                                                                                   if r.get("outcome") is not None], rng, n)))
-        for resp in ("brake", "steer"):
-            specs.append(RowSpec(sec, f"{v}: median {resp} RT", "s", f"median {li_pct[(v, resp)].median:.2f} s", "model medians close to human (Paper)",
-                                 lambda rows, rng, n, m, v=v, resp=resp: _median_cell(
-                                     [r.get(f"{resp}_rt") for r in _of(rows, "lateral-incursion", v)], rng, n, f"{resp} responses")))
-
-    int_h = human.intersection_outcomes()
-    int_pct = human.rt_percentiles("intersection")
-    sec = "Intersection"
-    qual = {"rs": "most collisions avoided (Paper)", "rns": "frequent collisions, slightly fewer than humans (Paper)"}
-    for v in ("rs", "rns"):
-        h = int_h[v]
-        specs.append(RowSpec(sec, f"{v.upper()}: collision share", "%", f"{h.counts['collision']}/{h.n} = {_fmt_share(h.shares()['collision'])}", qual[v],
-                             lambda rows, rng, n, m, v=v: _share_cell([r.get("outcome") == "collision" for r in _of(rows, "intersection", v)
-                                                                       if r.get("outcome") is not None], rng, n)))
-        for resp in ("brake", "steer"):
-            specs.append(RowSpec(sec, f"{v.upper()}: median {resp} RT", "s", f"median {int_pct[(v, resp)].median:.2f} s",
-                                 "model and human medians within ≈0.2 s (Paper)",
-                                 lambda rows, rng, n, m, v=v, resp=resp: _median_cell(
-                                     [r.get(f"{resp}_rt") for r in _of(rows, "intersection", v)], rng, n, f"{resp} responses")))
+        specs.append(RowSpec("Fit to human data (lower is better)", metric.label, metric.unit, metric.human_text(), target,
+                             lambda rows, rng, n, m, key=metric.key: _metric_cell(m.get(key)), lower_is_better=True))
+    for kind in K.kinds():
+        section = kind.report_title or kind.name
+        specs.extend(_descriptive_spec(kind, section, d) for d in _kind_rows(kind))
     return specs
 
 
@@ -346,8 +317,11 @@ def build_report(results_dir: str | os.PathLike, out: str | os.PathLike, *, n_sa
     if global_html:
         parts.append("<h2>Global sensitivity analysis</h2>")
         parts.append(global_html)
-    parts.append("<h2>Front-to-rear conditions: full model vs deposit (§10.2)</h2>")
-    parts.append(_f2r_conditions(default_rows.get(BASE_VARIANT, [])))
+    for kind in K.kinds():  # sections of their own that kinds declare (front-to-rear: its conditions vs the deposit)
+        hook = K.resolve(kind.report_sections)
+        for section_title, section_html in (hook(default_rows) if hook is not None else ()):
+            parts.append(f"<h2>{_e(section_title)}</h2>")
+            parts.append(section_html)
     parts.append("<h2>Runs</h2>")
     parts.append(_run_counts(rows))
     parts.append("<h2>Configuration</h2>")
@@ -434,25 +408,10 @@ def _figures(default_rows, variants, metrics, sens_metrics) -> str:
     rows = default_rows[v]
     m = metrics[v]
     out = [f'<p class="small">Scenario figures show the variant <b>{_e(v)}</b>.</p>']
-    f2r_t = _targets("front_to_rear_baseline.csv") if v == BASE_VARIANT else None
-    li_t = None
-    if v in (BASE_VARIANT, "policies-x10"):
-        pol = "100" if v == BASE_VARIANT else "1000"
-        li_t = {t["variant"]: {"passed_left": float(t["passed_left"]), "passed_right": float(t["passed_right"]),
-                               "collision": float(t["collision"])} for t in _targets("lateral_incursion_baseline.csv") if t["policies"] == pol}
-    res = lambda k: m[k].detail.get("result") if m[k].available else None  # noqa: E731
-    if S.ok_rows(rows, "front-to-rear"):
-        out.append(_img(F.p_brake_only_vs_gap(rows, f2r_t), "P(brake only) vs gap",
-                        "Front-to-rear: share of brake-only runs per condition (denominator: all finished runs); dashed: deposit."))
-        out.append(_img(F.brake_rt_vs_gap(rows, res("I_rt")), "brake RT vs gap",
-                        "Brake RT (piecewise-linear fit) vs initial time gap, human line on its support (shaded), model MAP regression dashed."))
-        out.append(_img(F.decel_vs_inverse_ttc(rows, res("I_decel")), "deceleration vs inverse TTC",
-                        "Minimum acceleration vs inverse TTC at brake onset with the human line and the model MAP regression."))
-    for scen, tg in (("lateral-incursion", li_t), ("intersection", None)):
-        if S.ok_rows(rows, scen):
-            out.append(_img(F.outcome_bars(rows, scen, tg), f"{scen} outcomes", f"{scen}: outcome shares, model (left) and human (right)."))
-            out.append(_img(F.rt_boxplots(rows, scen), f"{scen} response times",
-                            f"{scen}: brake and steer RTs, model box (min–max whiskers) beside the human percentiles (0/25/50/75/100)."))
+    for kind in K.kinds():  # each kind's figures (ScenarioKind.figures), where it has finished runs
+        hook = K.resolve(kind.figures)
+        if hook is not None and S.ok_rows(rows, kind.name):
+            out.extend(_img(fig, alt, caption) for fig, alt, caption in hook(rows, m, v))
     out.append(_img(F.ablation_grid(metrics, reference=S.PAPER_FULL_MODEL), "Fig. 6-style ablation grid",
                     "Fig. 6 style: every variant × every fit metric, mean ± SD (posterior for I, bootstrap for D_JS and W); "
                     "red diamond: the paper's full-model value (Fig. 6)."))
@@ -527,6 +486,12 @@ def _sensitivity_table(sens_metrics, metrics) -> str:
 
 
 OUTCOME_TARGET_COLUMNS = ("leave_road", "collision", "lane_change", "brake_steer", "brake_only", "braking_pre")
+
+
+def front_to_rear_sections(default_rows: Mapping[str, list[dict]]) -> list[tuple[str, str]]:
+    """The front-to-rear kind's own report section (``ScenarioKind.report_sections``): its
+    conditions of the full model beside the deposit's."""
+    return [("Front-to-rear conditions: full model vs deposit (§10.2)", _f2r_conditions(default_rows.get(BASE_VARIANT, [])))]
 
 
 def _f2r_conditions(rows: list[dict]) -> str:
