@@ -2,14 +2,19 @@
 its outputs.
 
 - ``setup_scenario``: validates every input of a scenario run before anything runs and builds
-  the scenario (registry builder of ``aidm.world.scenarios_lib`` or a TOML file through
-  ``aidm.world.loader``) and the driver configuration. For these commands ``--variant`` is the
-  *scenario* variant (lateral incursion steep / medium / shallow, intersection rs / rns) and
-  ``--ablation`` the driver variant (``full``, ``no-norms``, ..., or one defined in
-  ``--config``); ``aidm simulate front-to-rear --variant`` keeps naming the driver variant;
+  the scenario (the builder of a registered scenario kind, ``aidm.scenario_kinds``, or a TOML
+  file through ``aidm.world.loader``) and the driver configuration. For these commands
+  ``--variant`` is the *scenario* variant, validated against the kind's declared variants
+  (lateral incursion steep / medium / shallow, intersection rs / rns; default: the kind's
+  ``default_variant``), ``--speed`` the builder's ``speed`` argument where it has one (the
+  intersection's ego speed, default the builder's), and ``--ablation`` the driver variant
+  (``full``, ``no-norms``, ..., or one defined in ``--config``); ``aidm simulate front-to-rear``
+  has its own setup (``aidm.config.setup_front_to_rear``) and keeps ``--variant`` for the
+  driver variant;
 - ``simulate_and_write``: one run, then the same three files as ``simulate front-to-rear``
   (Parquet trace, PNG figure, JSON record with the ``aidm.analysis.summaries.summarise``
-  row, the scenario module's measurements, the resolved configuration, version and seed),
+  row, the kind's own measurements (``ScenarioKind.details``), the resolved configuration,
+  version and seed),
   staged in a temporary folder and renamed into place, and a summary table.
 
 Bad input raises ``InputError`` (``field``, ``problem``), which the commands print as the one
@@ -19,6 +24,7 @@ line ``error: <field>: <problem>`` with exit code 2, before anything is written.
 from __future__ import annotations
 
 import hashlib
+import inspect
 import json
 import math
 import os
@@ -28,7 +34,7 @@ import tempfile
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Mapping
+from typing import Any, Callable, Iterator, Mapping
 
 from aidm.cli.common import ConfigInput, InputError, fmt, ms, one_line
 from aidm.config import check_steps, config_record, load_config, resolve_config
@@ -36,10 +42,42 @@ from aidm.io import default_file_mode, json_safe
 
 SCENARIO_COMMANDS = ("lateral-incursion", "intersection", "benign", "file")
 """The scenario commands of ``simulate`` besides ``front-to-rear`` (``file``: hidden)."""
-SCENARIO_VARIANTS = {"lateral-incursion": ("steep", "medium", "shallow"), "intersection": ("rs", "rns")}
-DEFAULT_SCENARIO_VARIANT = {"lateral-incursion": "medium", "intersection": "rs"}
-DEFAULT_INTERSECTION_SPEED = 15.5
 FILE_COMMAND = "file"
+FRONT_TO_REAR = "front-to-rear"
+"""The kind with a command of its own (``--speed``, ``--gap``; ``--variant`` is the driver variant)."""
+
+
+class _FromRegistry(Mapping):
+    """A read-only mapping built from the scenario-kind registry when it is used (the registry
+    is imported on first use, so ``aidm --help`` does not load the measurements)."""
+
+    def __init__(self, build: Callable[[Any], dict[str, Any]]):
+        self._build = build
+
+    def _table(self) -> dict[str, Any]:
+        from aidm import scenario_kinds
+
+        return self._build(scenario_kinds)
+
+    def __getitem__(self, key: str) -> Any:
+        return self._table()[key]
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(self._table())
+
+    def __len__(self) -> int:
+        return len(self._table())
+
+    def __repr__(self) -> str:
+        return repr(self._table())
+
+
+SCENARIO_VARIANTS: Mapping[str, tuple[str, ...]] = _FromRegistry(lambda K: K.scenario_variants())
+"""Kind -> its scenario variants (``aidm.scenario_kinds``: lateral-incursion steep / medium /
+shallow, intersection rs / rns)."""
+DEFAULT_SCENARIO_VARIANT: Mapping[str, str] = _FromRegistry(
+    lambda K: {k.name: k.default_variant for k in K.kinds() if k.variants and k.default_variant is not None})
+"""Kind -> the variant a command uses without ``--variant`` (lateral-incursion medium, intersection rs)."""
 
 
 def looks_like_scenario_file(arg: str) -> bool:
@@ -73,25 +111,16 @@ def check_out_folder(out: Path) -> None:
         raise InputError("out", f"{out} exists and is not a folder")
 
 
-def build_scenario(command: str, *, variant: str | None = None, speed: float | None = None, path: str | Path | None = None):
-    """(scenario, source) of a scenario command; raises ``InputError`` naming the option."""
-    from aidm.world import scenarios_lib as S
+def _choices(names: tuple[str, ...] | list[str]) -> str:
+    names = list(names)
+    return names[0] if len(names) == 1 else f"{', '.join(names[:-1])} or {names[-1]}"
 
-    if command in SCENARIO_VARIANTS:
-        variant = variant if variant is not None else DEFAULT_SCENARIO_VARIANT[command]
-        choices = SCENARIO_VARIANTS[command]
-        if variant not in choices:
-            raise InputError("variant", f"unknown {command} variant {variant!r}; choose {', '.join(choices[:-1])} or {choices[-1]} "
-                             "(the driver variant is --ablation)")
-    if command == "lateral-incursion":
-        return S.lateral_incursion(variant), {"builder": command, "kwargs": {"variant": variant}}
-    if command == "intersection":
-        speed = DEFAULT_INTERSECTION_SPEED if speed is None else speed
-        if not (math.isfinite(speed) and speed > 0):
-            raise InputError("speed", f"must be a finite number > 0 m/s, got {speed}")
-        return S.intersection(variant, float(speed)), {"builder": command, "kwargs": {"variant": variant, "speed": float(speed)}}
-    if command == "benign":
-        return S.benign(), {"builder": command, "kwargs": {}}
+
+def build_scenario(command: str, *, variant: str | None = None, speed: float | None = None, path: str | Path | None = None):
+    """(scenario, source) of a scenario command: the builder of the registered kind ``command``
+    (not front-to-rear, which has its own setup) with its variant's arguments and, where the
+    builder takes one, ``speed``; or the scenario file of the ``file`` command. Raises
+    ``InputError`` naming the option."""
     if command == FILE_COMMAND:
         from aidm.world.loader import load_scenario, scenario_path
 
@@ -102,7 +131,30 @@ def build_scenario(command: str, *, variant: str | None = None, speed: float | N
             return load_scenario(file), {"file": str(file)}
         except ValueError as e:
             raise InputError("scenario", one_line(str(e))) from None
-    raise InputError("scenario", f"unknown scenario {command!r}; choose one of front-to-rear, {', '.join(SCENARIO_COMMANDS[:-1])} or a .toml file")
+    from aidm import scenario_kinds
+
+    builders = scenario_kinds.builders()
+    if command == FRONT_TO_REAR or command not in builders:
+        raise InputError("scenario", f"unknown scenario {command!r}; choose one of {', '.join(builders)} or a .toml file")
+    kind = scenario_kinds.get(command)
+    kwargs: dict[str, Any] = {}
+    if kind.variants:
+        variant = variant if variant is not None else kind.default_variant
+        if variant not in kind.variants:
+            raise InputError("variant", f"unknown {command} variant {variant!r}; choose {_choices(tuple(kind.variants))} "
+                             "(the driver variant is --ablation)")
+        kwargs.update(kind.variants[variant])
+    accepted = inspect.signature(kind.builder).parameters
+    if "speed" in accepted:
+        speed = accepted["speed"].default if speed is None else speed
+        if not (isinstance(speed, (int, float)) and math.isfinite(speed) and speed > 0):
+            raise InputError("speed", f"must be a finite number > 0 m/s, got {speed}")
+        kwargs["speed"] = float(speed)
+    try:
+        scenario = kind.builder(**kwargs)
+    except (TypeError, ValueError) as e:
+        raise InputError("scenario", one_line(str(e))) from None
+    return scenario, {"builder": command, "kwargs": kwargs}
 
 
 def setup_scenario(command: str, *, variant: str | None = None, speed: float | None = None, path: str | Path | None = None,
@@ -129,7 +181,7 @@ def setup_scenario(command: str, *, variant: str | None = None, speed: float | N
         raise
     ego_speed = scenario.ego.v
     if ego_speed > params.vehicle.v_max:
-        field_ = "speed" if command == "intersection" else "scenario"
+        field_ = "speed" if "speed" in source.get("kwargs", {}) else "scenario"
         raise InputError(field_, f"ego speed {ego_speed:g} m/s exceeds vehicle.v_max = {params.vehicle.v_max:g} m/s")
     return ScenarioSetup(scenario, preset, ablation, params, cfg, source)
 
@@ -162,17 +214,15 @@ def scenario_record(setup: ScenarioSetup) -> dict[str, Any]:
 
 
 def details(trace, scenario) -> dict[str, Any]:
-    """The scenario module's own measurements (lateral incursion / benign, intersection), or
-    {} for other scenarios, plus the re-plan times and the first re-plan at or after onset."""
-    from aidm.analysis import intersection, lateral_incursion
+    """The kind's own measurements (``ScenarioKind.details``: lateral incursion / benign,
+    intersection), or the scenario's onset for other kinds, plus the re-plan times and the
+    first re-plan at or after onset."""
+    from aidm import scenario_kinds
     from aidm.analysis.front_to_rear import replan_times
-    from aidm.analysis.summaries import scenario_kind
 
-    kind = scenario_kind(scenario)
-    if kind in ("lateral-incursion", "benign"):
-        out = dict(lateral_incursion.summary(trace))
-    elif kind == "intersection":
-        out = dict(intersection.summary(trace, onset=scenario.onset_time))
+    kind = scenario_kinds.kind_of(scenario)
+    if kind.details is not None:
+        out = dict(kind.details(trace, scenario))
     else:
         out = {"onset_time": scenario.onset_time}
     times = replan_times(trace)
