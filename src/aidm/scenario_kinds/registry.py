@@ -283,18 +283,18 @@ def _check(kind: ScenarioKind) -> None:
         if f.name in description:
             raise RegistryError(f"{where}: field {f.name!r} is a description column that the registry fills from the scenario")
         clash = common.get(f.name)
-        owner = "the common fields"
+        owner = "the common fields declare"
         if clash is None:
             for k in _KINDS.values():
                 for g in k.fields:
                     if g.name == f.name:
-                        clash, owner = g, f"scenario kind {k.name!r}"
+                        clash, owner = g, f"scenario kind {k.name!r} declares"
                         break
                 if clash is not None:
                     break
         if clash is not None and (clash.type is not f.type or clash.unit != f.unit):
             raise RegistryError(
-                f"{where}: field {f.name!r} is declared as {f.type.__name__} [{f.unit or '-'}], but {owner} declares it as "
+                f"{where}: field {f.name!r} is declared as {f.type.__name__} [{f.unit or '-'}], but {owner} it as "
                 f"{clash.type.__name__} [{clash.unit or '-'}]; one column has one type and unit: rename the field or match them")
     taken = {m.key: k.name for k in _KINDS.values() for m in k.metrics}
     for m in kind.metrics:
