@@ -44,6 +44,7 @@ import numpy as np
 from pydantic import Field, ValidationError, model_validator
 
 from aidm._model import StrictModel, param
+from aidm.world.geometry import LANE_WIDTH, VEHICLE_WIDTH
 from aidm.world.norms import LaneNorm, Norm, RegionNorm, SpeedNorm
 from aidm.world.road import Band, Lane, StraightRoad
 
@@ -225,12 +226,12 @@ class RoadDescription(StrictModel):
     def straight(
         cls,
         lanes: int = 2,
-        lane_width: float = 3.65,
+        lane_width: float = LANE_WIDTH,
         directions: Sequence[int] | Literal["same", "two-way"] = "same",
         shoulder: float = 0.0,
         other_lane: int | Literal["any"] | None = 0,
         other_speed: float | None = None,
-        vehicle_width: float = 1.72,
+        vehicle_width: float = VEHICLE_WIDTH,
     ) -> "RoadDescription":
         """A straight road of ``lanes`` lanes, lane 0 (the rightmost) centred on y = 0 and lane i
         on y = i ``lane_width`` [m] (to the left).
