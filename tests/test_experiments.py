@@ -304,14 +304,34 @@ def test_run_key_is_the_hash_of_the_canonical_record():
     r = expand(spec_from('[[blocks]]\nscenario = "front-to-rear"\nkwargs = {speed = 15.0, gap = 1.5}\n'))[0]
     from aidm.experiments.expand import canonical_json
 
-    record = {"config": json.loads(r.config_json), "scenario": json.loads(canonical_json(r.scenario.model_dump())),
+    scenario = r.scenario.model_dump(exclude={"description"})  # free text, not part of the run
+    record = {"config": json.loads(r.config_json), "scenario": json.loads(canonical_json(scenario)),
               "seed": r.seed, "aidm_version": aidm.__version__}
     text = json.dumps(record, sort_keys=True, separators=(",", ":"))
     assert r.run_key == hashlib.sha256(text.encode()).hexdigest()
-    assert run_key(r.config_json, canonical_json(r.scenario.model_dump()), r.seed, "9.9") != r.run_key
+    assert run_key(r.config_json, canonical_json(scenario), r.seed, "9.9") != r.run_key
     # the configuration round-trips: it is what `aidm simulate --config` reads
     cfg = json.loads(r.config_json)
     assert set(cfg) == {"preset", "variant", "driver"} and cfg["driver"]["planner"]["pedals"]["brake_apply_step"] == "inf"
+
+
+def test_rewording_a_scenario_description_keeps_the_run_keys(tmp_path):
+    from aidm.world.loader import scenario_path
+
+    text = scenario_path("front_to_rear").read_text()
+    assert 'description = "' in text
+    reworded = tmp_path / "reworded.toml"
+    reworded.write_text(text.replace('description = "', 'description = "Reworded. ', 1))
+    moved = tmp_path / "moved.toml"
+    moved.write_text(text.replace("n_steps = ", "n_steps = 1", 1) if "n_steps = " in text else text + "\nn_steps = 15\n")
+
+    def keys(path):
+        spec = spec_from(f'[[blocks]]\nscenario = "{path}"\nrepetitions = 2\n')
+        return [r.run_key for r in expand(spec)]
+
+    original = keys(scenario_path("front_to_rear"))
+    assert keys(reworded) == original
+    assert keys(moved) != original  # any other field is part of the run
 
 
 def test_scenario_descriptions():

@@ -36,10 +36,6 @@ ALLOWED = {
     ("src/aidm/data/human/README.md", "../../spec/experiments.md"),
     # The optional comparison with that data beside the checkout (skipped where it is absent).
     ("tests/test_human_data.py", "../shared/data/human"),
-    # Scenario descriptions are scenario fields, and every field enters the run key: rewording
-    # them would give every stored run of these scenarios a new key.
-    ("src/aidm/world/scenarios_lib.py", "spec/experiments.md"),
-    ("src/aidm/scenarios/front_to_rear.toml", "spec/experiments.md"),
 }
 
 

@@ -84,7 +84,8 @@ def config_record(preset: str, variant: str, params: DriverParams, custom_varian
 
 def run_key(config_json: str, scenario_json: str, seed: int, version: str | None = None) -> str:
     """SHA-256 of ``{"aidm_version", "config", "scenario", "seed"}`` as canonical JSON, built
-    from the canonical JSON texts of the configuration and the scenario."""
+    from the canonical JSON texts of the configuration and the scenario (``expand`` passes the
+    scenario without its free-text ``description``)."""
     version = aidm.__version__ if version is None else version
     text = f'{{"aidm_version":{json.dumps(version)},"config":{config_json},"scenario":{scenario_json},"seed":{int(seed)}}}'
     return hashlib.sha256(text.encode()).hexdigest()
@@ -301,7 +302,9 @@ def expand(loaded: LoadedSpec) -> list[Run]:
         sets = param_sets(loaded, block)
         for kwargs in _grid_points(block):
             scenario = build_scenario(block, kwargs, n_steps, loaded.base, where)
-            scenario_json = canonical_json(scenario.model_dump())
+            # The description is free text: rewording it must not change what a run is, so it
+            # stays out of the run key (every other field of the scenario enters it).
+            scenario_json = canonical_json(scenario.model_dump(exclude={"description"}))
             overrides_json = canonical_json(scenario.driver_overrides)
             for variant in block.variants:
                 for pset in sets:

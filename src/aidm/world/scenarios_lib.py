@@ -120,7 +120,7 @@ def lateral_incursion(variant: str = "medium", *, n_steps: int = 60, dt: float =
     return Scenario(
         name=f"lateral-incursion-{variant}",
         description=f"Opposite-direction lateral incursion, {variant} variant (rel_target {rel:+g}): the oncoming vehicle "
-        "steers into the ego lane at TTC 5.15 s in two pulses and then drives straight (spec/experiments.md §3).",
+        "steers into the ego lane at TTC 5.15 s in two pulses and then drives straight (docs/scenarios.md, \"Lateral incursion\").",
         dt=dt,
         n_steps=n_steps,
         road=_two_way_road(shoulder),
@@ -140,7 +140,7 @@ def benign(*, n_steps: int = 60, dt: float = 0.2, shoulder: float = SHOULDER) ->
     (0.4 s), so any brake or steer response counts from the same instant."""
     return Scenario(
         name="benign",
-        description="Benign control: the lateral-incursion road and initial states, the oncoming vehicle simply passes in its own lane at constant speed (spec/experiments.md §5.1).",
+        description="Benign control: the lateral-incursion road and initial states, the oncoming vehicle simply passes in its own lane at constant speed (docs/scenarios.md, \"Benign control\").",
         dt=dt,
         n_steps=n_steps,
         road=_two_way_road(shoulder),
@@ -269,7 +269,7 @@ def intersection(variant: str = "rs", speed: float = 15.5, *, n_steps: int = 50,
     return Scenario(
         name=f"intersection-{variant}",
         description=f"Intersection, right turn into path, {label}: a vehicle from the right turns right into the ego lane "
-        "without yielding; the ego approaches on green with an escape lane to its left (spec/experiments.md §4).",
+        "without yielding; the ego approaches on green with an escape lane to its left (docs/scenarios.md, \"Intersection, right turn into path\").",
         dt=dt,
         n_steps=n_steps,
         road=road,
