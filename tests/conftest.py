@@ -29,6 +29,18 @@ TINY_OVERRIDES = {
 }
 
 
+def tiny_overrides_toml() -> str:
+    """``TINY_OVERRIDES`` as a spec's ``[overrides]`` table of dotted keys."""
+    lines = [f'"{section}.{name}" = {value}' for section, values in TINY_OVERRIDES.items() for name, value in values.items()]
+    return "[overrides]\n" + "\n".join(lines) + "\n"
+
+
+def tiny_driver_toml() -> str:
+    """``TINY_OVERRIDES`` as a ``--config`` file's ``[driver.<section>]`` tables."""
+    return "".join(f"[driver.{section}]\n" + "".join(f"{name} = {value}\n" for name, value in values.items()) + "\n"
+                   for section, values in TINY_OVERRIDES.items())
+
+
 def tiny_params(log10_rate: float = -5.95, variant: str = "full", preset: str = "published"):
     sc = front_to_rear(15.0, 1.5)
     over = {**TINY_OVERRIDES, "accumulator": {"log10_rate": log10_rate}}

@@ -17,6 +17,7 @@ import pytest
 from typer.testing import CliRunner
 
 import aidm
+from conftest import tiny_driver_toml
 from aidm.agent.presets import resolve
 from aidm.cli import app
 from aidm.config import ConfigInput, load_config, parse_set, resolve_config
@@ -29,20 +30,7 @@ runner = CliRunner()
 
 # Same shapes as the mechanism tests' tiny driver (tests/conftest.py), so that a test session
 # can share one compilation between them.
-TINY_TOML = """
-[driver.belief]
-n_particles = 8
-
-[driver.planner]
-n_policies = 10
-iterations_extend = 2
-iterations_replan = 3
-
-[driver.prediction]
-n_norm = 4
-horizon = 8
-norm_horizon = 4
-"""
+TINY_TOML = tiny_driver_toml()
 
 SUMMARY_FIELDS = {
     "lead_onset_time", "perception_delay", "detection_prediction", "replan_times", "first_replan_after_onset",
@@ -144,10 +132,27 @@ def test_bench_and_config_show_reject_bad_input(tmp_path):
     result = runner.invoke(app, ["bench", "--gap", "0", "--out", str(out)])
     assert result.exit_code == 2 and result.stderr.startswith("error: gap: ")
     assert not out.exists()
+    result = runner.invoke(app, ["bench", "--scenario", "nowhere", "--out", str(out)])
+    assert result.exit_code == 2 and result.stderr.startswith("error: scenario: ")
+    result = runner.invoke(app, ["bench", "--scenario", "lateral-incursion", "--scenario-variant", "vertical", "--out", str(out)])
+    assert result.exit_code == 2 and result.stderr.startswith("error: variant: ")
+    assert not out.exists()
     result = runner.invoke(app, ["config", "show", "--variant", "nope"])
     assert result.exit_code == 2 and result.stderr.startswith("error: variant: ")
     result = runner.invoke(app, ["config", "show", "--format", "yaml"])
     assert result.exit_code == 2 and result.stderr.startswith("error: format: ")
+
+
+def test_bench_times_the_scenario_it_is_given(tmp_path):
+    """aidm bench --scenario lateral-incursion times that scenario's steps (the record names it)."""
+    out = tmp_path / "bench.json"
+    result = runner.invoke(app, ["bench", "--scenario", "lateral-incursion", "--scenario-variant", "steep", "--steps", "4",
+                                 "--config", _write(tmp_path, TINY_TOML), "--out", str(out)])
+    assert result.exit_code == 0, result.output + str(result.exception)
+    record = json.loads(out.read_text())
+    assert record["scenario"]["name"] == "lateral-incursion-steep" and record["scenario"]["n_steps"] == 4
+    assert record["sizes"]["n_particles"] == 8
+    assert record["extend"]["count"] + record["replan"]["count"] == 4
 
 
 # --------------------------------------------------------------------------- configuration

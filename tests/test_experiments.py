@@ -22,6 +22,7 @@ import pytest
 from typer.testing import CliRunner
 
 import aidm
+from conftest import tiny_overrides_toml
 from aidm.analysis.summaries import MEASUREMENT_FIELDS, describe_scenario, scenario_kind
 from aidm.cli import app
 from aidm.experiments import SUMMARY_COLUMNS, SpecError, Store, expand, load_spec, parse_spec, run_sweep
@@ -34,16 +35,7 @@ from aidm.world.scenarios_lib import build
 
 runner = CliRunner()
 
-TINY = """
-[overrides]
-"belief.n_particles" = 8
-"planner.n_policies" = 10
-"planner.iterations_extend" = 2
-"planner.iterations_replan" = 3
-"prediction.horizon" = 8
-"prediction.n_norm" = 4
-"prediction.norm_horizon" = 4
-"""
+TINY = tiny_overrides_toml()
 
 
 def tiny_spec(tmp_path: Path, name: str = "tiny", *, n_steps: int = 8, speeds=(15.0, 25.0), repetitions: int = 2,

@@ -17,6 +17,7 @@ gymnasium = pytest.importorskip("gymnasium")
 
 import aidm  # noqa: E402
 import aidm.gym  # noqa: E402
+from conftest import TINY_OVERRIDES  # noqa: E402
 from aidm import InputError  # noqa: E402
 from aidm.agent.presets import resolve  # noqa: E402
 from aidm.gym import ENV_IDS, AIDMEnv, ScriptedPolicy  # noqa: E402
@@ -25,11 +26,7 @@ from aidm.sim import run  # noqa: E402
 from aidm.world.scenario import front_to_rear  # noqa: E402
 from aidm.world.scenarios_lib import lateral_incursion  # noqa: E402
 
-TINY = {
-    "belief": {"n_particles": 8},
-    "planner": {"n_policies": 10, "iterations_extend": 2, "iterations_replan": 3},
-    "prediction": {"horizon": 8, "n_norm": 4, "norm_horizon": 4},
-}
+TINY = TINY_OVERRIDES
 FIELDS = ("t", "ego", "other", "action", "surprise", "evidence", "replanned", "components_reference", "components_executed",
           "belief_mean", "belief_sd", "collided", "departed", "predicted_ov_xy", "planned_ego", "belief_particles")
 

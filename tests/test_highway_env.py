@@ -22,6 +22,7 @@ gymnasium = pytest.importorskip("gymnasium")
 from highway_env.road.lane import LineType, StraightLane  # noqa: E402
 from highway_env.road.road import Road, RoadNetwork  # noqa: E402
 
+from conftest import TINY_OVERRIDES  # noqa: E402
 from aidm import InputError  # noqa: E402
 from aidm.agent.presets import resolve  # noqa: E402
 from aidm.analysis.front_to_rear import brake_onset  # noqa: E402
@@ -29,11 +30,7 @@ from aidm.integrations import highway_env as H  # noqa: E402
 from aidm.sim import run  # noqa: E402
 from aidm.world.scenario import front_to_rear  # noqa: E402
 
-TINY = {
-    "belief": {"n_particles": 8},
-    "planner": {"n_policies": 10, "iterations_extend": 2, "iterations_replan": 3},
-    "prediction": {"horizon": 8, "n_norm": 4, "norm_horizon": 4},
-}
+TINY = TINY_OVERRIDES
 F2R_OVERRIDES = front_to_rear(15.0, 1.5).driver_overrides  # what the published preset applies in front-to-rear
 
 

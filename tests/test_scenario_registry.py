@@ -30,6 +30,7 @@ import pyarrow.parquet as pq
 import pytest
 from typer.testing import CliRunner
 
+from conftest import tiny_overrides_toml
 from aidm import scenario_kinds as K
 from aidm.analysis import statistics as S
 from aidm.analysis import summaries
@@ -271,14 +272,7 @@ TOY = K.ScenarioKind(
 TINY_SPEC = """
 name = "toy"
 n_steps = 15
-[overrides]
-"belief.n_particles" = 8
-"planner.n_policies" = 10
-"planner.iterations_extend" = 2
-"planner.iterations_replan" = 3
-"prediction.horizon" = 8
-"prediction.n_norm" = 4
-"prediction.norm_horizon" = 4
+""" + tiny_overrides_toml() + """
 
 [[blocks]]
 scenario = "toy-obstacle"

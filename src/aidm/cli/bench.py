@@ -12,13 +12,16 @@ from rich.console import Console
 from rich.table import Table
 
 from aidm.cli.common import SET_HELP, ConfigError, InputError, config_input, fail, fmt, ms
+from aidm.cli.scenarios import FRONT_TO_REAR, setup_scenario
 from aidm.config import setup_front_to_rear
 from aidm.io import json_safe, write_text_atomic
 
 
 def bench_command(
-    speed: float = typer.Option(15.0, help="initial speed, m/s"),
-    gap: float = typer.Option(1.5, help="bumper-to-bumper time gap, s"),
+    scenario: str = typer.Option("front-to-rear", help="scenario to time: front-to-rear (default), lateral-incursion, intersection, benign or another registered kind"),
+    scenario_variant: Optional[str] = typer.Option(None, help="that scenario's variant (e.g. medium, rs; default: the kind's default)"),
+    speed: float = typer.Option(15.0, help="initial speed, m/s (front-to-rear)"),
+    gap: float = typer.Option(1.5, help="bumper-to-bumper time gap, s (front-to-rear)"),
     steps: int = typer.Option(30, min=1, help="steps per run"),
     seed: int = typer.Option(0, min=0, help="repetition number"),
     variant: Optional[str] = typer.Option(None, help="ablation variant (default: full)"),
@@ -35,15 +38,20 @@ def bench_command(
     if not compile_cache:
         disable_persistent_cache()
     try:
-        _, preset, variant, params, _ = setup_front_to_rear(speed, gap, steps, preset, variant, config_input(config, set_))
+        if scenario == FRONT_TO_REAR:
+            sc, preset, variant, params, _ = setup_front_to_rear(speed, gap, steps, preset, variant, config_input(config, set_))
+        else:
+            setup = setup_scenario(scenario, variant=scenario_variant, steps=steps, preset=preset, ablation=variant,
+                                   config=config_input(config, set_))
+            sc, preset, variant, params = setup.scenario, setup.preset, setup.variant, setup.params
         if out.is_dir():
             raise InputError("out", f"{out} is a folder; give a file name")
     except (InputError, ConfigError) as e:
         raise fail(e)
-    with Console(stderr=True).status(f"benchmark: warm-up run and measured run, {steps} steps each"):
-        result = run_benchmark(speed, gap, steps, seed, preset, variant, params)
+    with Console(stderr=True).status(f"benchmark ({sc.name}): warm-up run and measured run, {steps} steps each"):
+        result = run_benchmark(seed=seed, preset=preset, variant=variant, params=params, scenario=sc)
     write_text_atomic(out, json.dumps(json_safe(result), indent=2) + "\n")
-    table = Table(title=f"aidm bench ({result['machine']['backend']}, {result['machine']['cpu_count']} CPUs)")
+    table = Table(title=f"aidm bench {sc.name} ({result['machine']['backend']}, {result['machine']['cpu_count']} CPUs)")
     table.add_column("measure")
     table.add_column("value")
     table.add_row("compile (warm-up minus measured run)", fmt(result["compile_s"], "s", 1))
@@ -52,10 +60,9 @@ def bench_command(
     table.add_row("measured run", f"{result['run_wall_s']:.1f} s for {steps} steps")
     if profile:
         from aidm.agent.profiling import profile_step
-        from aidm.world.scenario import front_to_rear
 
         with Console(stderr=True).status("profiling the stages of one step"):
-            stages = profile_step(params, front_to_rear(speed, gap))
+            stages = profile_step(params, sc)
         result["profile_s"] = stages
         write_text_atomic(out, json.dumps(json_safe(result), indent=2) + "\n")
         for name, value in stages.items():

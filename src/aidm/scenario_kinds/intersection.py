@@ -28,7 +28,7 @@ import numpy as np
 from aidm.analysis import human
 from aidm.analysis import intersection as IX
 from aidm.analysis import statistics as S
-from aidm.scenario_kinds.registry import Descriptive, Metric, ScenarioKind, register, share_text
+from aidm.scenario_kinds.registry import Descriptive, Metric, ScenarioKind, median_rt_rows, register, share_text
 from aidm.world.scenarios_lib import intersection as build_intersection
 
 NAME = "intersection"
@@ -109,10 +109,8 @@ def report_rows() -> list[Descriptive]:
         rows.append(Descriptive(f"{v.upper()}: collision share", "%", "share", "outcome", "collision", where={"scenario_variant": v},
                                 skip_missing=True, human=f"{h.counts['collision']}/{h.n} = {share_text(h.shares()['collision'])}",
                                 target=QUALITATIVE[v]))
-        for resp in ("brake", "steer"):
-            rows.append(Descriptive(f"{v.upper()}: median {resp} RT", "s", "median", f"{resp}_rt", where={"scenario_variant": v},
-                                    human=f"median {pct[(v, resp)].median:.2f} s", target="model and human medians within ≈0.2 s (Paper)",
-                                    what=f"{resp} responses"))
+        rows += median_rt_rows(v.upper(), v, {resp: pct[(v, resp)].median for resp in ("brake", "steer")},
+                               "model and human medians within ≈0.2 s (Paper)")
     return rows
 
 

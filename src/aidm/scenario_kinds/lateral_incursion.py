@@ -30,7 +30,7 @@ from aidm.analysis import human
 from aidm.analysis import lateral_incursion as LI
 from aidm.analysis import statistics as S
 from aidm.analysis.source_data import deposit_targets
-from aidm.scenario_kinds.registry import Descriptive, Metric, ScenarioKind, register, share_text
+from aidm.scenario_kinds.registry import Descriptive, Metric, ScenarioKind, median_rt_rows, register, share_text
 from aidm.world.scenarios_lib import INCURSION_VARIANTS
 from aidm.world.scenarios_lib import lateral_incursion as build_lateral_incursion
 
@@ -96,10 +96,8 @@ def report_rows() -> list[Descriptive]:
             rows.append(Descriptive(f"{v}: {cls} share", "%", "share", "outcome", cls, where={"scenario_variant": v}, skip_missing=True,
                                     human=f"no counts (inferred envelope {share_text(lo)}–{share_text(hi)}, not data)",
                                     target=f"full {share_text(tv['100'])}; policies-x10 {share_text(tv['1000'])} (deposit, 64 runs)"))
-        for resp in ("brake", "steer"):
-            rows.append(Descriptive(f"{v}: median {resp} RT", "s", "median", f"{resp}_rt", where={"scenario_variant": v},
-                                    human=f"median {pct[(v, resp)].median:.2f} s", target="model medians close to human (Paper)",
-                                    what=f"{resp} responses"))
+        rows += median_rt_rows(v, v, {resp: pct[(v, resp)].median for resp in ("brake", "steer")},
+                               "model medians close to human (Paper)")
     return rows
 
 

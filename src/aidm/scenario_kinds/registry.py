@@ -149,6 +149,17 @@ class Descriptive:
             raise RegistryError(f"descriptive {self.label!r}: statistic must be 'share' or 'median', not {self.statistic!r}")
 
 
+def median_rt_rows(label: str, variant: str, human_medians: Mapping[str, float], target: str) -> list[Descriptive]:
+    """The report's "median brake RT" and "median steer RT" rows of one scenario variant.
+
+    ``label``: the variant as the row names it (e.g. ``"RS"``); ``variant``: its
+    ``scenario_variant`` value; ``human_medians``: ``{"brake": s, "steer": s}``, the human
+    medians [s]; ``target``: the target column's text (shared by both rows)."""
+    return [Descriptive(f"{label}: median {resp} RT", "s", "median", f"{resp}_rt", where={"scenario_variant": variant},
+                        human=f"median {human_medians[resp]:.2f} s", target=target, what=f"{resp} responses")
+            for resp in ("brake", "steer")]
+
+
 Measure = Callable[[Any, Any], Mapping[str, Any]]
 """``measure(trace, scenario) -> {field: value}``."""
 ComputeMetrics = Callable[..., Mapping[str, Any]]

@@ -24,7 +24,7 @@ from aidm.agent.params import DriverParams
 from aidm.agent.presets import resolve
 from aidm.config import DEFAULT_PRESET, DEFAULT_VARIANT
 from aidm.seeding import run_seed
-from aidm.world.scenario import front_to_rear
+from aidm.world.scenario import Scenario, front_to_rear
 
 __all__ = ["disable_persistent_cache", "run_benchmark"]
 
@@ -37,8 +37,13 @@ def run_benchmark(
     preset: str = DEFAULT_PRESET,
     variant: str = DEFAULT_VARIANT,
     params: DriverParams | None = None,
+    scenario: Scenario | None = None,
 ) -> dict[str, Any]:
     """Wall time of the driver step: a warm-up run (compiles), then the same run measured.
+
+    ``scenario``: the run to time (default: front-to-rear at ``speed`` / ``gap`` with
+    ``steps`` steps; ``speed``, ``gap`` and ``steps`` are then ignored in favour of the
+    scenario's own condition and ``n_steps``).
 
     ``compile_s`` is the warm-up's extra wall time over the measured run (JIT compilation and
     first-call overhead; a load from disk where the persistent compilation cache is on, see
@@ -50,7 +55,9 @@ def run_benchmark(
     from aidm.analysis.front_to_rear import step_timing
     from aidm.sim import run
 
-    scenario = front_to_rear(speed, gap, n_steps=steps)
+    if scenario is None:
+        scenario = front_to_rear(speed, gap, n_steps=steps)
+    steps = scenario.n_steps
     if params is None:
         params = resolve(preset, variant, None, scenario.driver_overrides)
     seed_value = run_seed(scenario.name, scenario.condition, variant, seed)
