@@ -294,3 +294,27 @@ def test_default_projection_prediction_equals_the_stepped_reference(monkeypatch,
 
     fast, ref = _both(monkeypatch, pred_mod, run)
     np.testing.assert_allclose(fast, ref, rtol=1e-12, atol=1e-9)
+
+
+@pytest.mark.parametrize("scenario", ["front-to-rear", "lateral-incursion", "intersection"])
+def test_lazy_and_full_draws_pick_the_same_winners_under_the_closed_form_projection(scenario):
+    """``draw="auto"`` projects every candidate when the projection is the closed-form arc and
+    takes one argmax; the lazy draw must give the same 30-step prediction (the same winners;
+    states equal to rounding, since XLA fuses the two programs differently)."""
+    sc = build(scenario, **({"speed": 15.0, "gap": 1.5} if scenario == "front-to-rear" else {}))
+    num = numeric(resolve("published", "full", None, sc.driver_overrides))
+    p_n = make_normative_probability(sc.other_norms)
+    o = sc.other
+    ov = jnp.tile(jnp.array([o.x, o.y, o.theta, o.delta, o.v, 0.0, 0.0]), (75, 1))
+    ov = ov.at[:, 1].add(jax.random.normal(jax.random.key(2), (75,)) * 0.4).at[:, 5].add(jax.random.normal(jax.random.key(1), (75,)))
+    out = {}
+    for draw in ("lazy", "full", "auto"):
+        tr = make_transition(p_n, 32, 20, sc.dt, "held-steering-angle", "held-speed", draw=draw)
+        out[draw] = np.asarray(jax.jit(make_predict(tr, 30))(num, ov, jax.random.key(4)))
+    np.testing.assert_allclose(out["full"], out["lazy"], rtol=1e-12, atol=1e-9)
+    np.testing.assert_array_equal(out["auto"], out["full"])
+
+
+def test_unknown_tournament_draw_is_refused():
+    with pytest.raises(ValueError, match="tournament draw 'greedy'"):
+        make_transition(make_normative_probability(()), 32, 20, 0.2, draw="greedy")

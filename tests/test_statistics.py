@@ -255,8 +255,11 @@ def test_bootstrap_rejects_empty_samples():
 def test_snr_hand_worked():
     assert S.snr(2.0, 0.3, 1.0, 0.4) == pytest.approx(2.0)  # 1 / 0.5
     assert S.snr(1.0, 0.1, 2.0, 0.2) == pytest.approx(-1 / math.sqrt(0.05))  # -4.47
-    assert S.snr(1.0, 0.0, 0.0, 0.0) == math.inf
+    # no spread (a degenerate sampling distribution): undefined, never a meaningful difference
+    assert math.isnan(S.snr(1.0, 0.0, 0.0, 0.0))
     assert math.isnan(S.snr(1.0, 0.0, 1.0, 0.0))
+    assert math.isnan(S.snr(0.566, 6e-17, 0.368, 1e-17))  # the rounding-level "± 0" of a two-run slope
+    assert S.snr(0.566, 1e-6, 0.368, 0.0) == pytest.approx(0.198e6)  # a small but real spread still counts
 
     class R:
         def __init__(self, mean, sd):
@@ -266,6 +269,7 @@ def test_snr_hand_worked():
     assert S.meaningful_difference(R(1.0, 0.1), R(2.0, 0.2))  # |SNR| 4.47
     assert not S.meaningful_difference(R(1.5, 0.0), R(0.0, 0.5))  # exactly 3 is not > 3
     assert not S.meaningful_difference(R(1.0, 0.0), R(1.0, 0.0))
+    assert not S.meaningful_difference(R(1.0, 0.0), R(0.0, 0.0))  # different, but no spread to judge it by
 
 
 # --- metrics from summary rows ----------------------------------------------------------------

@@ -9,9 +9,11 @@ proportion to the weights. With M_n = 1 this is plain kinematic sampling. The sa
 serves the belief update (scale 1) and the H-step prediction (scale ``noise_pred_fac``).
 
 The draw is the Gumbel-max form of ``jax.random.categorical`` (the winner maximises
-``g_k + log w_k`` with ``g`` standard Gumbel noise from the same key), evaluated lazily: the
-H_n-step projection, which is most of the tournament's cost, is computed only where it can
-change the draw. Every ``p_n`` is at most 1, so ``w_k <= min(p_n(now), hm(p_n(next), 1))``
+``g_k + log w_k`` with ``g`` standard Gumbel noise from the same key). Under the default
+projection (held steering angle, held speed: a closed-form arc) every candidate is projected
+and one argmax picks the winner (``draw="full"``, what ``"auto"`` chooses there). Under a
+stepped projection the draw is evaluated lazily (``draw="lazy"``): the H_n-step projection,
+which is then most of the tournament's cost, is computed only where it can change the draw. Every ``p_n`` is at most 1, so ``w_k <= min(p_n(now), hm(p_n(next), 1))``
 bounds each score before its projection is known; the candidate with the best bound is
 projected first, and it wins if its exact score beats every other candidate's bound;
 otherwise that particle's 32 candidates are all projected. The winner is the same candidate
@@ -152,10 +154,16 @@ def lazy_gumbel_argmax(gumbel, upper, exact_log_weight, first: int = LAZY_FIRST,
 
 
 PROJECTION_SPEEDS = ("held-acceleration", "held-speed", "per-norm")
+DRAWS = ("auto", "lazy", "full")
+"""How the tournament finds the Gumbel-max winner (the same winner every way): ``lazy``
+(:func:`lazy_gumbel_argmax`: project only the candidates that can still win), ``full``
+(project every candidate, then one argmax), ``auto`` (``full`` where the projection is the
+closed-form arc, whose cost per candidate is a few trigonometric evaluations, so the lazy
+stages' small gathers and loops cost more than they save; ``lazy`` where it is a stepped loop)."""
 
 
 def make_transition(p_n, n_norm: int, norm_horizon: int, dt: float, projection: str = "held-controls",
-                    projection_speed: str = "held-acceleration", p_path=None, p_motion=None):
+                    projection_speed: str = "held-acceleration", p_path=None, p_motion=None, draw: str = "auto"):
     """Build ``transition(num, ov (..., 7), key, scale) -> ov' (..., 7)``.
 
     ``projection`` is what the H_n-step compliance projection holds after the candidate's
@@ -169,11 +177,16 @@ def make_transition(p_n, n_norm: int, norm_horizon: int, dt: float, projection: 
     ``p_motion`` (reference speed, yielding at a stop line: whether the vehicle slows) with the
     acceleration held; their product is the projected compliance (docs/model_choices.md).
     ``p_path`` / ``p_motion`` are normative probabilities of those norm subsets (None: none).
+    ``draw``: how the winner is found, one of ``DRAWS`` (the same winner every way).
     """
     if projection not in ("held-controls", "held-steering-angle"):
         raise ValueError(f"unknown norm projection {projection!r}")
     if projection_speed not in PROJECTION_SPEEDS:
         raise ValueError(f"unknown norm projection speed {projection_speed!r}")
+    if draw not in DRAWS:
+        raise ValueError(f"unknown tournament draw {draw!r}; choose one of {', '.join(DRAWS)}")
+    closed_form = projection == "held-steering-angle" and projection_speed == "held-speed"
+    lazy = draw == "lazy" or (draw == "auto" and not closed_form)
 
     def with_controls(state5, next5, a_eff):
         w_eff = (next5[..., 3] - state5[..., 3]) / dt
@@ -241,6 +254,8 @@ def make_transition(p_n, n_norm: int, norm_horizon: int, dt: float, projection: 
         if REFERENCE_PATHS:  # every projection, then the library's draw
             log_w = _log_weight(w_now, w_next, projected_compliance(num, nxt5, ctrl))
             idx = jax.random.categorical(jax.random.split(key)[1], log_w, axis=-1)
+        elif not lazy:  # every projection (cheap in closed form), then the Gumbel-max rule
+            idx = jnp.argmax(gumbel + _log_weight(w_now, w_next, projected_compliance(num, nxt5, ctrl)), axis=-1)
         else:
             batch_shape = w_next.shape[:-1]
             flat = lambda a: a.reshape((-1, n_norm) + a.shape[len(batch_shape) + 1:])  # noqa: E731

@@ -320,13 +320,23 @@ class HasMeanSD(Protocol):
     sd: float
 
 
+NO_SPREAD_RTOL = 1e-12
+"""A combined SD at or below this fraction of the larger |mean| is no spread at all: the
+sampling distributions are degenerate (e.g. a slope through two runs, whose posterior has no
+residual to scale it), so the SNR is undefined rather than huge."""
+
+
 def snr(mean_a: float, sd_a: float, mean_b: float, sd_b: float) -> float:
-    """(mean_a - mean_b) / sqrt(sd_a^2 + sd_b^2), assuming independence (docs/model.md §8.5). A zero
-    denominator gives +-inf for a nonzero difference and nan for none."""
+    """(mean_a - mean_b) / sqrt(sd_a^2 + sd_b^2), assuming independence (docs/model.md §8.5).
+
+    nan where the two sampling distributions have no spread (the combined SD is zero, or at the
+    rounding level ``NO_SPREAD_RTOL`` of the means): a difference is then not measured against
+    any noise, and calling it meaningful (an infinite SNR) would be wrong; nan is never
+    ``meaningful_difference``."""
     diff = float(mean_a) - float(mean_b)
     den = float(np.hypot(sd_a, sd_b))
-    if den == 0:
-        return float("nan") if diff == 0 else float(np.copysign(np.inf, diff))
+    if not den > NO_SPREAD_RTOL * max(abs(float(mean_a)), abs(float(mean_b))):
+        return float("nan")
     return diff / den
 
 

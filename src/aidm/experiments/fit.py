@@ -607,7 +607,7 @@ def final_table(final: dict[str, Any]) -> list[list[str]]:
             snr = ""
             if p and b and p.get("mean") is not None and b.get("mean") is not None:
                 s = S.snr(b["mean"], b.get("sd") or 0.0, p["mean"], p.get("sd") or 0.0)
-                snr = f"{s:+.1f}" + (" *" if abs(s) > S.SNR_THRESHOLD else "")
+                snr = "n/a (no spread)" if np.isnan(s) else f"{s:+.1f}" + (" *" if abs(s) > S.SNR_THRESHOLD else "")
             out.append([part, m, _fmt(p), _fmt(b), snr])
     return out
 

@@ -37,6 +37,7 @@ import base64
 import datetime as _dt
 import html
 import json
+import math
 import os
 import tempfile
 import zlib
@@ -61,6 +62,9 @@ DEFAULT_PARAM_SET = "default"
 BASE_VARIANT = "full"
 DEPOSIT_AGGREGATES = K.front_to_rear.DEPOSIT_AGGREGATES
 """s: medians over the 896 deposited front-to-rear baseline runs (declared by the front-to-rear kind)."""
+NO_SPREAD_NOTE = "no spread: too few runs for an SNR"
+"""Shown beside a value that differs from its reference while neither has a sampling spread
+(``statistics.snr`` is then undefined, not infinite)."""
 MAX_FAILURES_SHOWN = 200
 MAX_CONFIGS_SHOWN = 30
 
@@ -389,6 +393,8 @@ def _reproduction_table(default_rows, variants, metrics, seed, n_samples) -> str
                 if abs(snr) > S.SNR_THRESHOLD:
                     cls += " sig"
                     extra = f" <span class=\"small\">(SNR {snr:+.1f})</span>"
+                elif math.isnan(snr) and c.mean != base.mean:
+                    extra = f" <span class=\"small\">({NO_SPREAD_NOTE})</span>"
             n = f' <span class="small">n={c.n}</span>' if c.mean is not None else ""
             tds.append(f'<td class="{cls}">{_e(c.text())}{n}{extra}</td>')
         out_rows.append("<tr>" + "".join(tds) + "</tr>")
@@ -479,6 +485,8 @@ def _sensitivity_table(sens_metrics, metrics) -> str:
                     s = S.snr_of(res[k], base[k])
                     if abs(s) > S.SNR_THRESHOLD:
                         txt = f'<span class="sig">{txt} (SNR {s:+.1f})</span>'
+                    elif math.isnan(s) and res[k].mean != base[k].mean:
+                        txt = f'{txt} <span class="small">({NO_SPREAD_NOTE})</span>'
                 cells.append(txt)
             body.append(cells)
         out.append(f"<h3>{_e(var)}</h3><div class=\"scroll\">{_table(header, body)}</div>")

@@ -212,9 +212,10 @@ def roll_held_speed_and_angle(state, n_steps: int, dt, lf, lr, delta_max):
     sb, cb = side_slip(de, lr / (lf + lr))
     d = dt * v * sb / lr
     n = float(n_steps)
-    half = jnp.sin(0.5 * d)
+    # fastmath's sin (Cephes, vectorised; jnp.sin is not for float64 on XLA-CPU)
+    half = fm.sin(0.5 * d)
     small = jnp.abs(half) < 1e-300
-    S = jnp.where(small, n + 1.0, jnp.sin(0.5 * (n + 1.0) * d) / jnp.where(small, 1.0, half))
+    S = jnp.where(small, n + 1.0, fm.sin(0.5 * (n + 1.0) * d) / jnp.where(small, 1.0, half))
     phi_s, phi_c = fm.sincos(th)
     # cos/sin of phi = theta + beta by the angle-sum identities (beta's sin/cos are algebraic)
     cphi, sphi = phi_c * cb - phi_s * sb, phi_s * cb + phi_c * sb
