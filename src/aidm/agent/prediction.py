@@ -185,7 +185,9 @@ def make_transition(p_n, n_norm: int, norm_horizon: int, dt: float, projection: 
         raise ValueError(f"unknown norm projection speed {projection_speed!r}")
     if draw not in DRAWS:
         raise ValueError(f"unknown tournament draw {draw!r}; choose one of {', '.join(DRAWS)}")
-    closed_form = projection == "held-steering-angle" and projection_speed == "held-speed"
+    # the closed-form arc is the only projection used: held speed, or per norm with no motion norm
+    closed_form = projection == "held-steering-angle" and (
+        projection_speed == "held-speed" or (projection_speed == "per-norm" and p_motion is None))
     lazy = draw == "lazy" or (draw == "auto" and not closed_form)
 
     def with_controls(state5, next5, a_eff):
