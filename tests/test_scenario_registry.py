@@ -311,6 +311,10 @@ def test_a_toy_kind_runs_through_aidm_run_into_the_store_and_the_report(tmp_path
     assert "Toy obstacle" in text and "median minimum gap (toy)" in text  # its section of descriptive rows
     assert 'alt="toy obstacle gaps"' in text  # its figure
     assert "toy-obstacle" in text  # the run counts
+    # without --out the report goes into the results folder, where `aidm reproduce` puts it
+    default = runner.invoke(app, ["report", "--results", str(results)])
+    assert default.exit_code == 0, default.output + str(default.exception)
+    assert (results / "report.html").is_file() and "Toy obstacle" in (results / "report.html").read_text(encoding="utf-8")
 
 
 # ----------------------------------------------------------------------------- layers

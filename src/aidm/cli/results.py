@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
+from typing import Optional
 
 import typer
 from rich.console import Console
@@ -68,12 +69,14 @@ def build_report(results: Path, out: Path) -> None:
 
 def report_command(
     results: Path = typer.Option(Path("results/quick"), help="results folder of a sweep"),
-    out: Path = typer.Option(Path("report.html"), help="HTML file to write"),
+    out: Optional[Path] = typer.Option(None, help="HTML file to write (default: <results>/report.html, where aidm reproduce writes it)"),
 ) -> None:
     """Write the self-contained HTML report of a results folder."""
     try:
         if not results.is_dir():
             raise InputError("results", f"{results}: no such folder")
+        if out is None:
+            out = results / "report.html"
         if out.is_dir():
             raise InputError("out", f"{out} is a folder; give a file name")
     except InputError as e:
