@@ -136,6 +136,13 @@ def test_bench_and_config_show_reject_bad_input(tmp_path):
     assert result.exit_code == 2 and result.stderr.startswith("error: scenario: ")
     result = runner.invoke(app, ["bench", "--scenario", "lateral-incursion", "--scenario-variant", "vertical", "--out", str(out)])
     assert result.exit_code == 2 and result.stderr.startswith("error: variant: ")
+    # options another scenario does not have are refused, not silently ignored
+    result = runner.invoke(app, ["bench", "--scenario", "lateral-incursion", "--gap", "2.0", "--out", str(out)])
+    assert result.exit_code == 2 and result.stderr.startswith("error: gap: ")
+    result = runner.invoke(app, ["bench", "--scenario", "lateral-incursion", "--speed", "12", "--out", str(out)])
+    assert result.exit_code == 2 and result.stderr.startswith("error: speed: ")
+    result = runner.invoke(app, ["bench", "--scenario", "intersection", "--speed", "-1", "--out", str(out)])
+    assert result.exit_code == 2 and result.stderr.startswith("error: speed: ")
     assert not out.exists()
     result = runner.invoke(app, ["config", "show", "--variant", "nope"])
     assert result.exit_code == 2 and result.stderr.startswith("error: variant: ")

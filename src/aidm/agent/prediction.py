@@ -13,10 +13,11 @@ The draw is the Gumbel-max form of ``jax.random.categorical`` (the winner maximi
 projection (held steering angle, held speed: a closed-form arc) every candidate is projected
 and one argmax picks the winner (``draw="full"``, what ``"auto"`` chooses there). Under a
 stepped projection the draw is evaluated lazily (``draw="lazy"``): the H_n-step projection,
-which is then most of the tournament's cost, is computed only where it can change the draw. Every ``p_n`` is at most 1, so ``w_k <= min(p_n(now), hm(p_n(next), 1))``
-bounds each score before its projection is known; the candidate with the best bound is
-projected first, and it wins if its exact score beats every other candidate's bound;
-otherwise that particle's 32 candidates are all projected. The winner is the same candidate
+which is then most of the tournament's cost, is computed only where it can change the draw.
+Every ``p_n`` is at most 1, so ``w_k <= min(p_n(now), hm(p_n(next), 1))`` bounds each score
+before its projection is known; the candidate with the best bound is projected first, and it
+wins if its exact score beats every other candidate's bound; otherwise that particle's 32
+candidates are all projected. The winner is the same candidate
 the full evaluation picks (equal scores go to the full evaluation); ``AIDM_REFERENCE_PATHS=1``
 computes every projection and calls ``jax.random.categorical``, and
 tests/test_reference_paths.py checks the two give identical draws.

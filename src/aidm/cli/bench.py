@@ -20,8 +20,8 @@ from aidm.io import json_safe, write_text_atomic
 def bench_command(
     scenario: str = typer.Option("front-to-rear", help="scenario to time: front-to-rear (default), lateral-incursion, intersection, benign or another registered kind"),
     scenario_variant: Optional[str] = typer.Option(None, help="that scenario's variant (e.g. medium, rs; default: the kind's default)"),
-    speed: float = typer.Option(15.0, help="initial speed, m/s (front-to-rear)"),
-    gap: float = typer.Option(1.5, help="bumper-to-bumper time gap, s (front-to-rear)"),
+    speed: Optional[float] = typer.Option(None, help="initial speed, m/s (front-to-rear: 15; the intersection's ego: 15.5; refused where the scenario has none)"),
+    gap: Optional[float] = typer.Option(None, help="bumper-to-bumper time gap, s (front-to-rear only: 1.5)"),
     steps: int = typer.Option(30, min=1, help="steps per run"),
     seed: int = typer.Option(0, min=0, help="repetition number"),
     variant: Optional[str] = typer.Option(None, help="ablation variant (default: full)"),
@@ -39,10 +39,15 @@ def bench_command(
         disable_persistent_cache()
     try:
         if scenario == FRONT_TO_REAR:
-            sc, preset, variant, params, _ = setup_front_to_rear(speed, gap, steps, preset, variant, config_input(config, set_))
+            sc, preset, variant, params, _ = setup_front_to_rear(15.0 if speed is None else speed, 1.5 if gap is None else gap,
+                                                                 steps, preset, variant, config_input(config, set_))
         else:
-            setup = setup_scenario(scenario, variant=scenario_variant, steps=steps, preset=preset, ablation=variant,
+            if gap is not None:
+                raise InputError("gap", f"only front-to-rear has a time gap, not {scenario}")
+            setup = setup_scenario(scenario, variant=scenario_variant, speed=speed, steps=steps, preset=preset, ablation=variant,
                                    config=config_input(config, set_))
+            if speed is not None and "speed" not in setup.source.get("kwargs", {}):
+                raise InputError("speed", f"{scenario} has no initial-speed option")
             sc, preset, variant, params = setup.scenario, setup.preset, setup.variant, setup.params
         if out.is_dir():
             raise InputError("out", f"{out} is a folder; give a file name")
