@@ -27,7 +27,8 @@ from aidm.analysis.summaries import MEASUREMENT_FIELDS, describe_scenario, scena
 from aidm.cli import app
 from aidm.experiments import SUMMARY_COLUMNS, SpecError, Store, expand, load_spec, parse_spec, run_sweep
 from aidm.experiments import worker
-from aidm.experiments.expand import count_by, param_sets, resolve_params, run_key
+from aidm.experiments.expand import count_by, param_sets, resolve_params, run_id, run_key
+from aidm.fingerprint import model_fingerprint
 from aidm.experiments.query import query
 from aidm.experiments.store import StoreLocked
 from aidm.seeding import run_seed
@@ -300,8 +301,14 @@ def test_run_key_is_the_hash_of_the_canonical_record():
     record = {"config": json.loads(r.config_json), "scenario": json.loads(canonical_json(scenario)),
               "seed": r.seed, "aidm_version": aidm.__version__}
     text = json.dumps(record, sort_keys=True, separators=(",", ":"))
-    assert r.run_key == hashlib.sha256(text.encode()).hexdigest()
-    assert run_key(r.config_json, canonical_json(scenario), r.seed, "9.9") != r.run_key
+    # the run id is what the run is (the key of stores made before model fingerprints) ...
+    assert r.run_id == hashlib.sha256(text.encode()).hexdigest()
+    assert run_id(r.config_json, canonical_json(scenario), r.seed, "9.9") != r.run_id
+    # ... and the key is that run as computed by this model code
+    keyed = json.dumps({"model_fingerprint": model_fingerprint(), "run_id": r.run_id}, sort_keys=True, separators=(",", ":"))
+    assert r.model_fingerprint == model_fingerprint()
+    assert r.run_key == hashlib.sha256(keyed.encode()).hexdigest() == run_key(r.run_id)
+    assert run_key(r.run_id, "0" * 16) != r.run_key
     # the configuration round-trips: it is what `aidm simulate --config` reads
     cfg = json.loads(r.config_json)
     assert set(cfg) == {"preset", "variant", "driver"} and cfg["driver"]["planner"]["pedals"]["brake_apply_step"] == "inf"

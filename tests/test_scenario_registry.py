@@ -49,7 +49,7 @@ SCHEMA_BEFORE = [
     ("perception_delay", pa.float64()), ("detection_prediction", pa.float64()), ("first_replan_after_onset", pa.float64()),
     ("min_acceleration", pa.float64()), ("brake_rt_fit", pa.float64()), ("decel_slope", pa.float64()),
     ("inverse_ttc_at_brake", pa.float64()), ("collided", pa.bool_()), ("departed", pa.bool_()), ("wall_s", pa.float64()),
-    ("version", pa.string()), ("config_json", pa.string()),
+    ("version", pa.string()), ("run_id", pa.string()), ("model_fingerprint", pa.string()), ("config_json", pa.string()),
 ]
 """The hand-written SUMMARY_SCHEMA of aidm.experiments.store before the registry."""
 UNITS_BEFORE = {

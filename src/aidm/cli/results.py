@@ -15,6 +15,17 @@ from aidm.cli.common import EXIT_BAD_INPUT, InputError, cell, fail, print_error,
 from aidm.io import json_safe
 
 
+def note_stale(results: Path, action: str) -> None:
+    """Print the one-line note about runs of other model code in ``results`` (if any)."""
+    import sys
+
+    from aidm.experiments.store import Store, stale_notice
+
+    stale = Store(results).stale()
+    if stale:
+        print(f"note: {stale_notice(results, stale, action)}", file=sys.stderr, flush=True)
+
+
 def query_command(
     sql: str = typer.Argument(..., help="SQL over the views 'summaries' (one row per run) and 'runs' (one row per step, with run_key)"),
     results: Path = typer.Option(Path("results/quick"), help="results folder"),
@@ -34,6 +45,7 @@ def query_command(
             raise InputError("results", f"{results}: no such folder")
     except InputError as e:
         raise fail(e)
+    note_stale(results, "they are in the results; the model_fingerprint column tells them apart")
     try:
         columns, rows = query(results, sql)
     except Exception as e:  # DuckDB's parser, binder and catalog errors
@@ -81,5 +93,6 @@ def report_command(
             raise InputError("out", f"{out} is a folder; give a file name")
     except InputError as e:
         raise fail(e)
+    note_stale(results, "the report marks them stale")
     build_report(results, out)
     Console().print(f"wrote {out}")

@@ -38,6 +38,7 @@ from typing import Any, Callable, Iterator, Mapping
 
 from aidm.cli.common import ConfigInput, InputError, fmt, ms, one_line
 from aidm.config import check_steps, config_record, load_config, resolve_config
+from aidm.fingerprint import model_fingerprint
 from aidm.io import default_file_mode, json_safe
 
 SCENARIO_COMMANDS = ("lateral-incursion", "intersection", "benign", "file")
@@ -271,13 +272,15 @@ def simulate_and_write(setup: ScenarioSetup, repetition: int, out: Path, particl
     trace, seed_value, wall = simulate(setup, repetition)
     config_rec = config_record(setup.preset, setup.variant, setup.params, setup.cfg["variants"])
     scenario_rec = scenario_record(setup)
-    key = run_key({"config": config_rec, "scenario": scenario_rec, "seed": seed_value, "aidm_version": aidm.__version__})
+    key = run_key({"config": config_rec, "scenario": scenario_rec, "seed": seed_value, "aidm_version": aidm.__version__,
+                   "model_fingerprint": model_fingerprint()})
     name = run_name(setup, repetition, key)
     row = summarise(trace, sc)
     extra = details(trace, sc)
     timing = step_timing(trace)
     record = {
         "aidm_version": aidm.__version__,
+        "model_fingerprint": model_fingerprint(),
         "run_key": key,
         "scenario": scenario_rec,
         "repetition": repetition,

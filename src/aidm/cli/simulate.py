@@ -30,6 +30,7 @@ from aidm.cli.common import (
     fail, fmt, ms,
 )
 from aidm.config import config_record, setup_front_to_rear
+from aidm.fingerprint import model_fingerprint
 from aidm.io import default_file_mode, json_safe
 from aidm.seeding import run_seed
 
@@ -87,12 +88,14 @@ def simulate_front_to_rear(
 
     config_rec = config_record(preset, variant, params, cfg["variants"])
     scenario_rec = {"name": scenario.name, "condition": dict(scenario.condition), "n_steps": scenario.n_steps, "dt": scenario.dt, "onset_time": scenario.onset_time}
-    key = scenarios.run_key({"config": config_rec, "scenario": scenario_rec, "seed": run_seed_value, "aidm_version": aidm.__version__})
+    key = scenarios.run_key({"config": config_rec, "scenario": scenario_rec, "seed": run_seed_value, "aidm_version": aidm.__version__,
+                   "model_fingerprint": model_fingerprint()})
     name = f"{scenario.name}_v{speed:g}_g{gap:g}_{variant}_r{seed}_{key[:10]}"
     measures = summary(trace)
     timing = step_timing(trace)
     record = {
         "aidm_version": aidm.__version__,
+        "model_fingerprint": model_fingerprint(),
         "run_key": key,
         "scenario": scenario_rec,
         "repetition": seed,

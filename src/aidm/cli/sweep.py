@@ -19,8 +19,13 @@ from aidm.config import dotted_overrides
 PROFILES = ("quick", "paper-full", "paper", "sensitivity-quick", "sensitivity")
 
 
+KEEP_STALE_HELP = ("reuse stored runs that other model code computed (another model fingerprint) instead of "
+                   "recomputing them; the report marks them stale")
+
+
 def run_spec(spec: str, jobs: int | None, executor: str, scheduler: str | None, results: Path | None,
-             limit: int | None, retry_errors: bool, dry_run: bool, sets: list[str] | None = None):
+             limit: int | None, retry_errors: bool, dry_run: bool, sets: list[str] | None = None,
+             keep_stale: bool = False):
     """Shared by ``run``, ``reproduce`` and ``gsa``: validate, expand, run, print the summary
     table. Returns (loaded spec, results folder, sweep report or None for a dry run)."""
     from aidm.experiments import SpecError, expand, load_spec
@@ -52,7 +57,7 @@ def run_spec(spec: str, jobs: int | None, executor: str, scheduler: str | None, 
         return loaded, results, None
     try:
         report = run_sweep(loaded, results, jobs=jobs, executor=executor, scheduler=scheduler, limit=limit,
-                           retry_errors=retry_errors, progress=True)
+                           retry_errors=retry_errors, progress=True, keep_stale=keep_stale)
     except StoreLocked as e:
         raise fail(InputError("results", str(e)))
     except KeyboardInterrupt:
@@ -75,9 +80,10 @@ def run_command(
     retry_errors: bool = typer.Option(False, "--retry-errors", help="also recompute runs stored with status 'error'"),
     dry_run: bool = typer.Option(False, "--dry-run", help="print what the spec expands to and stop"),
     set_: Optional[list[str]] = typer.Option(None, "--set", help=SPEC_SET_HELP),
+    keep_stale: bool = typer.Option(False, "--keep-stale", help=KEEP_STALE_HELP),
 ) -> None:
     """Run an experiment spec: every run not yet in the results folder (resumable)."""
-    run_spec(spec, jobs, executor, scheduler, results, limit, retry_errors, dry_run, set_)
+    run_spec(spec, jobs, executor, scheduler, results, limit, retry_errors, dry_run, set_, keep_stale)
 
 
 def reproduce_command(
@@ -88,6 +94,7 @@ def reproduce_command(
     results: Optional[Path] = typer.Option(None, help="results folder (default: results/<profile>)"),
     out: Optional[Path] = typer.Option(None, help="HTML report (default: <results>/report.html)"),
     set_: Optional[list[str]] = typer.Option(None, "--set", help=SPEC_SET_HELP),
+    keep_stale: bool = typer.Option(False, "--keep-stale", help=KEEP_STALE_HELP),
 ) -> None:
     """Run the profile's experiment spec (resumable), then write the report."""
     if profile not in PROFILES:
@@ -95,7 +102,7 @@ def reproduce_command(
     if out is not None and out.is_dir():
         raise fail(InputError("out", f"{out} is a folder; give a file name"))
     t0 = time.perf_counter()
-    _, results_dir, _ = run_spec(profile, jobs, executor, scheduler, results, None, False, False, set_)
+    _, results_dir, _ = run_spec(profile, jobs, executor, scheduler, results, None, False, False, set_, keep_stale)
     out = out if out is not None else results_dir / "report.html"
     build_report(results_dir, out)
     Console().print(f"wrote {out}  (reproduce {profile}: {time.perf_counter() - t0:.0f} s)")

@@ -24,6 +24,7 @@ def validate_command(
     results: Path = typer.Option(Path("results/validate"), help="results folder; its runs are the paper spec's, so a paper results folder serves too"),
     json_out: bool = typer.Option(False, "--json", help="print the verdicts as JSON instead of a table"),
     set_: Optional[list[str]] = typer.Option(None, "--set", help=SPEC_SET_HELP),
+    keep_stale: bool = typer.Option(False, "--keep-stale", help="reuse stored runs that other model code computed (another model fingerprint) instead of recomputing them"),
 ) -> None:
     """Run the fidelity comparisons (resumable) and print a verdict table: per item ours, the
     reference (the deposit or the human data), the tolerance and met / MISSED / info.
@@ -31,6 +32,7 @@ def validate_command(
     from aidm.experiments.store import StoreLocked
     from aidm.experiments.sweep import run_sweep
     from aidm.experiments.validate import ValidationError, evaluate, summary_counts, validation_spec
+    from aidm.fingerprint import model_fingerprint
 
     try:
         check_sweep_inputs(jobs, executor, scheduler, None)
@@ -46,20 +48,23 @@ def validate_command(
             raise fail(e)
         raise fail(InputError("set", str(e)))
     try:
-        report = run_sweep(loaded, results, jobs=jobs, executor=executor, scheduler=scheduler, progress=not json_out)
+        report = run_sweep(loaded, results, jobs=jobs, executor=executor, scheduler=scheduler, progress=not json_out,
+                           keep_stale=keep_stale)
     except StoreLocked as e:
         raise fail(InputError("results", str(e)))
     except KeyboardInterrupt:
         print_error("interrupted", f"every finished run is stored in {results}; run the same command again to resume")
         raise typer.Exit(130)
-    verdicts = evaluate(results, loaded, only)
+    verdicts = evaluate(results, loaded, only, keep_stale=keep_stale)
     counts = summary_counts(verdicts)
     if json_out:
         typer.echo(json.dumps({"seeds": seeds, "results": str(results), "counts": counts, "computed": report.computed,
+                               "stale_kept": report.stale_kept, "model_fingerprint": model_fingerprint(),
                                "verdicts": [json_safe(v.as_dict()) for v in verdicts]}, indent=2, default=str))
     else:
         table = Table(title=f"aidm validate: {counts['met']} met, {counts['missed']} missed, {counts['info']} information "
-                            f"({seeds} seeds; {report.computed} runs computed now, {report.skipped} reused from {results})")
+                            f"({seeds} seeds; {report.computed} runs computed now, {report.skipped} reused from {results}"
+                            + (f", {report.stale_kept} of them stale" if report.stale_kept else "") + ")")
         for col in ("section", "item", "ours", "reference", "tolerance", "verdict"):
             table.add_column(col, overflow="fold")
         for v in verdicts:

@@ -12,9 +12,14 @@
   scenario.driver_overrides, custom_variants)`` with overrides = the spec-wide overrides, then
   the parameter set (``set`` values; ``scale`` factors multiply the value resolved without
   the set).
-- **Run key**: SHA-256 (hex) of the canonical JSON (sorted keys, no whitespace, non-finite
+- **Run id**: SHA-256 (hex) of the canonical JSON (sorted keys, no whitespace, non-finite
   floats as strings) of ``{"aidm_version", "config": {"preset", "variant", "driver"[,
-  "variants"]}, "scenario": <every scenario field>, "seed"}``.
+  "variants"]}, "scenario": <every scenario field but the free-text description>, "seed"}``:
+  what the run is, whatever code computes it (the run key of stores made before model
+  fingerprints, which is how their runs are recognised).
+- **Run key**: SHA-256 (hex) of ``{"model_fingerprint", "run_id"}``: the run as computed by
+  this model code (``aidm.fingerprint``). The store names files by it; a stored run of another
+  fingerprint is *stale* (``aidm.experiments.store``).
 - **Order**: runs that share a static configuration (everything that changes the compiled
   driver: the non-float parameters, the road, the norms, dt) are contiguous, in the order
   the spec first names them; ``Run.group`` numbers these configurations.
@@ -34,6 +39,7 @@ import numpy as np
 
 import aidm
 from aidm._model import json_safe
+from aidm.fingerprint import model_fingerprint
 from aidm.agent.accumulator import HOST_SIDE_SECTIONS
 from aidm.agent.bundle import static_key
 from aidm.agent.params import DriverParams
@@ -82,12 +88,21 @@ def config_record(preset: str, variant: str, params: DriverParams, custom_varian
     return rec
 
 
-def run_key(config_json: str, scenario_json: str, seed: int, version: str | None = None) -> str:
+def run_id(config_json: str, scenario_json: str, seed: int, version: str | None = None) -> str:
     """SHA-256 of ``{"aidm_version", "config", "scenario", "seed"}`` as canonical JSON, built
     from the canonical JSON texts of the configuration and the scenario (``expand`` passes the
-    scenario without its free-text ``description``)."""
+    scenario without its free-text ``description``): the run's identity, without the code."""
     version = aidm.__version__ if version is None else version
     text = f'{{"aidm_version":{json.dumps(version)},"config":{config_json},"scenario":{scenario_json},"seed":{int(seed)}}}'
+    return hashlib.sha256(text.encode()).hexdigest()
+
+
+def run_key(identity: str, fingerprint: str | None = None) -> str:
+    """SHA-256 of ``{"model_fingerprint", "run_id"}``: the run ``identity`` (``run_id``) as
+    computed by the model code of ``fingerprint`` (default: this package's,
+    ``aidm.fingerprint.model_fingerprint``)."""
+    fingerprint = model_fingerprint() if fingerprint is None else fingerprint
+    text = f'{{"model_fingerprint":{json.dumps(fingerprint)},"run_id":{json.dumps(identity)}}}'
     return hashlib.sha256(text.encode()).hexdigest()
 
 
@@ -110,6 +125,10 @@ class Run:
     params: DriverParams = field(repr=False)
     config_json: str = field(repr=False)
     particles: bool = False
+    run_id: str = ""
+    """The run's identity without the code (``run_id``); the stored key of a stale run."""
+    model_fingerprint: str = ""
+    """The model fingerprint the key was made with."""
 
     def identity_row(self) -> dict[str, Any]:
         """The summary-row fields known before the run (everything but the measurements,
@@ -123,6 +142,8 @@ class Run:
             "repetition": int(self.repetition),
             "seed": int(self.seed),
             "version": aidm.__version__,
+            "run_id": self.run_id,
+            "model_fingerprint": self.model_fingerprint,
             "config_json": self.config_json,
         }
 
@@ -291,6 +312,7 @@ def expand(loaded: LoadedSpec) -> list[Run]:
     Raises ``SpecError`` (naming the block and the problem) for scenario arguments or
     parameter values that do not validate, and for two runs with the same key."""
     spec = loaded.spec
+    fingerprint = model_fingerprint()
     custom_json = {name: nest(body) for name, body in spec.variants.items()}
     groups: dict[str, int] = {}
     runs: list[Run] = []
@@ -318,12 +340,14 @@ def expand(loaded: LoadedSpec) -> list[Run]:
                     ident = None if pset.is_default or spec.paired_seeds else pset.identity()
                     for rep in range(reps):
                         seed = sweep_seed(scenario.name, scenario.condition, variant, rep, ident)
+                        identity = run_id(config_json, scenario_json, seed)
                         runs.append(Run(
                             spec=loaded.name, block=block.label, scenario_source=block.scenario,
                             scenario_kwargs=copy.deepcopy(kwargs), variant=variant, param_set=pset.label,
                             param_changes=pset.identity(), repetition=rep, seed=seed,
-                            run_key=run_key(config_json, scenario_json, seed), group=group,
+                            run_key=run_key(identity, fingerprint), group=group,
                             scenario=scenario, params=params, config_json=config_json, particles=spec.particles,
+                            run_id=identity, model_fingerprint=fingerprint,
                         ))
     seen: dict[str, Run] = {}
     for r in runs:

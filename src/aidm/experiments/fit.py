@@ -309,11 +309,12 @@ class DriverObjective:
 
         run_sweep(loaded, self.results, jobs=self.jobs, executor=self.executor, scheduler=self.scheduler, progress=self.progress)
         store = Store(self.results)
-        done = store.done_keys()
+        runs = expand(loaded)
+        stored = store.resolve(runs)
         rows: dict[str, list[dict[str, Any]]] = {}
-        for r in expand(loaded):
-            if r.run_key in done:
-                rows.setdefault(r.param_set, []).append(store.read_summary(r.run_key))
+        for r in runs:
+            if r.run_key in stored:
+                rows.setdefault(r.param_set, []).append(store.read_summary(stored[r.run_key]))
         return rows
 
     def metrics(self, rows: list[dict[str, Any]], names: list[str], n_samples: int, seed: int) -> dict[str, dict[str, Any]]:

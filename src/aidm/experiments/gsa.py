@@ -350,14 +350,14 @@ def analyse(loaded, results: str | Path, *, seed: int = 0) -> dict[str, Any]:
     gd = design.spec
     runs = expand(loaded)
     store = Store(results)
-    done = store.done_keys()
+    stored = store.resolve(runs)
     by_label: dict[str, list[dict]] = {}
     missing = 0
     for r in runs:
-        if r.run_key not in done:
+        if r.run_key not in stored:
             missing += 1
             continue
-        by_label.setdefault(r.param_set, []).append(store.read_summary(r.run_key))
+        by_label.setdefault(r.param_set, []).append(store.read_summary(stored[r.run_key]))
     scenarios = {r.scenario.name for r in runs}
     metrics = default_metrics(gd, scenarios)
     point_metrics: dict[str, dict[str, float]] = {}

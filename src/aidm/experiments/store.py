@@ -5,6 +5,18 @@ Layout of a results folder::
     runs/<run_key>.parquet        the per-step trace (``Trace.to_parquet``)
     summaries/<run_key>.parquet   one row, ``SUMMARY_SCHEMA``
     .aidm-sweep.lock              held (flock) by the one sweep writing to the folder
+    stale/<fingerprint>/          runs set aside because other model code computed them
+                                  (``runs/`` and ``summaries/`` as above; a store of its own)
+
+**Stale runs.** Every summary row records the ``model_fingerprint`` of the code that computed
+it (``aidm.fingerprint``) and the ``run_id`` (what the run is, without the code); the run key
+hashes both (``aidm.experiments.expand``). A row of another fingerprint, or of none (a store
+made before fingerprints: its files are named by the run id and lack both columns), is
+*stale*. ``Store.stale()`` finds them; a sweep sets them aside (``set_aside``: moved, never
+deleted, into ``stale/<fingerprint>/``, trace first, so a kill in between leaves a summary
+that the next sweep moves) and recomputes them, or, with ``keep_stale``, counts a stale run
+whose run id matches as done (``resolve``); readers then mark it. ``stale_notice`` is the
+one line every command prints about them.
 
 A run is *done* when its summary exists; the trace is written first, so a done run of status
 ``ok`` always has its trace. Every file is written under a temporary name (``.tmp-*``) in its
@@ -30,6 +42,7 @@ import fcntl
 import json
 import os
 import tempfile
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Iterable
 
@@ -41,9 +54,12 @@ from aidm.scenario_kinds import Field
 
 TMP_PREFIX = ".tmp-"
 LOCK_NAME = ".aidm-sweep.lock"
+STALE_DIR = "stale"
+NO_FINGERPRINT = "none"
+"""The ``stale/`` subfolder name of runs made before model fingerprints."""
 
 BOOKKEEPING_HEAD: tuple[Field, ...] = (
-    Field("run_key", str, None, "SHA-256 of the run's version, configuration, scenario and seed (aidm.experiments.expand)"),
+    Field("run_key", str, None, "SHA-256 of the run id and the model fingerprint (aidm.experiments.expand): the file name"),
     Field("spec", str, None, "the spec's name"),
 )
 BOOKKEEPING_MID: tuple[Field, ...] = (
@@ -57,6 +73,8 @@ BOOKKEEPING_MID: tuple[Field, ...] = (
 BOOKKEEPING_TAIL: tuple[Field, ...] = (
     Field("wall_s", float, "s", "wall time of the run in its worker"),
     Field("version", str, None, "the aidm version that computed the run"),
+    Field("run_id", str, None, "SHA-256 of the run's version, configuration, scenario and seed: the run without the code (aidm.experiments.expand)"),
+    Field("model_fingerprint", str, None, "hash of the model code that computed the run (aidm.fingerprint); null: made before fingerprints"),
     Field("config_json", str, None, "the resolved configuration as canonical JSON (what aidm simulate --config reads)"),
 )
 BOOKKEEPING_FIELDS = BOOKKEEPING_HEAD + BOOKKEEPING_MID + BOOKKEEPING_TAIL
@@ -100,6 +118,44 @@ def __getattr__(name: str) -> Any:
 
 class StoreLocked(RuntimeError):
     """Another sweep holds the results folder."""
+
+
+@dataclass
+class StaleRuns:
+    """The stored runs that other model code computed (see module doc).
+
+    ``keys``: stored key -> (fingerprint or None, run id) of each stale run."""
+
+    current: str
+    keys: dict[str, tuple[str | None, str]] = field(default_factory=dict)
+
+    def __len__(self) -> int:
+        return len(self.keys)
+
+    def by_fingerprint(self) -> dict[str | None, int]:
+        out: dict[str | None, int] = {}
+        for fp, _ in self.keys.values():
+            out[fp] = out.get(fp, 0) + 1
+        return dict(sorted(out.items(), key=lambda kv: -kv[1]))
+
+    def describe(self) -> str:
+        """'326 runs of fingerprint 3fb2860024a9774b, 12 made before fingerprints'."""
+        parts = []
+        for fp, n in self.by_fingerprint().items():
+            runs = f"{n} run{'s' if n != 1 else ''}"
+            parts.append(f"{runs} made before model fingerprints" if fp is None else f"{runs} of fingerprint {fp}")
+        return ", ".join(parts)
+
+    def run_ids(self) -> dict[str, str]:
+        """Run id -> stored key of the stale runs."""
+        return {rid: key for key, (_, rid) in self.keys.items()}
+
+
+def stale_notice(root: str | os.PathLike, stale: StaleRuns, action: str) -> str:
+    """The one line a command prints about stale runs: where, how many, which fingerprints,
+    the current one, and what the command does with them (``action``)."""
+    return (f"{root}: {len(stale)} stored run{'s' if len(stale) != 1 else ''} computed by other model code "
+            f"({stale.describe()}; this code is {stale.current}): {action}")
 
 
 def _file_mode() -> int:
@@ -211,6 +267,65 @@ class Store:
 
     def read_summary(self, key: str) -> dict[str, Any]:
         return pq.read_table(self.summary_path(key)).to_pylist()[0]
+
+    # -- model fingerprints
+    def fingerprints(self) -> dict[str, tuple[str | None, str]]:
+        """Stored key -> (model fingerprint or None, run id) of every done run (one DuckDB
+        scan of the summary files; a file without the columns was made before fingerprints,
+        and its key is its run id)."""
+        keys = sorted(self.done_keys())
+        if not keys:
+            return {}
+        import duckdb
+
+        files = [str(self.summary_path(k)) for k in keys]
+        listing = "[" + ", ".join("'" + f.replace("'", "''") + "'" for f in files) + "]"
+        con = duckdb.connect(":memory:")
+        try:
+            rel = f"read_parquet({listing}, union_by_name = true)"
+            names = {r[0] for r in con.execute(f"DESCRIBE SELECT * FROM {rel}").fetchall()}
+            fp = "model_fingerprint" if "model_fingerprint" in names else "CAST(NULL AS VARCHAR)"
+            rid = "run_id" if "run_id" in names else "CAST(NULL AS VARCHAR)"
+            rows = con.execute(f"SELECT run_key, {fp}, {rid} FROM {rel}").fetchall()
+        finally:
+            con.close()
+        return {key: (fp, rid or key) for key, fp, rid in rows}
+
+    def stale(self, current: str | None = None) -> StaleRuns:
+        """The done runs whose model fingerprint is not ``current`` (default: this code's)."""
+        from aidm.fingerprint import model_fingerprint
+
+        current = model_fingerprint() if current is None else current
+        return StaleRuns(current, {k: v for k, v in self.fingerprints().items() if v[0] != current})
+
+    def set_aside(self, stale: StaleRuns) -> Path:
+        """Move the stale runs into ``stale/<fingerprint>/`` (trace, then summary: each an atomic
+        rename; a run already there is replaced). Returns the ``stale`` folder."""
+        base = self.root / STALE_DIR
+        for key, (fp, _) in stale.keys.items():
+            dest = Store(base / (fp or NO_FINGERPRINT))
+            dest.runs_dir.mkdir(parents=True, exist_ok=True)
+            dest.summaries_dir.mkdir(parents=True, exist_ok=True)
+            if self.trace_path(key).exists():
+                os.replace(self.trace_path(key), dest.trace_path(key))
+            if self.summary_path(key).exists():
+                os.replace(self.summary_path(key), dest.summary_path(key))
+        return base
+
+    def resolve(self, runs: Iterable[Any], keep_stale: bool = False, stale: StaleRuns | None = None) -> dict[str, str]:
+        """Run key -> stored key of the done runs among ``runs`` (``aidm.experiments.expand.Run``):
+        the run's own key, or, with ``keep_stale``, a stale run of the same run id."""
+        done = self.done_keys()
+        by_id = {}
+        if keep_stale:
+            by_id = (self.stale() if stale is None else stale).run_ids()
+        out = {}
+        for r in runs:
+            if r.run_key in done:
+                out[r.run_key] = r.run_key
+            elif r.run_id in by_id:
+                out[r.run_key] = by_id[r.run_id]
+        return out
 
     # -- writing (the sweep's coordinator only)
     def write(self, row: dict[str, Any], trace: Any | None = None, particles: bool = False) -> None:

@@ -5,11 +5,18 @@ a ``rich`` bar (runs done, failures, estimated time left) on stderr; ``summary_t
 renders the end-of-sweep table. Interrupting (Ctrl-C, a killed process or machine) loses at
 most the runs in flight: every finished run is already stored, and rerunning the same
 command computes only what is missing.
+
+Runs that other model code computed (``aidm.experiments.store``: stale runs) are never reused
+silently: the sweep says so in one line (``notice``, default stderr) and sets them aside
+into ``<results>/stale/<fingerprint>/`` before computing, so the folder's live runs are all
+of this code; with ``keep_stale`` it keeps them in place and counts a stale run of the same
+run id as done (readers mark such runs).
 """
 
 from __future__ import annotations
 
 import os
+import sys
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -17,7 +24,7 @@ from typing import Any, Callable, Iterable
 
 from aidm.experiments.expand import Run, expand
 from aidm.experiments.spec import LoadedSpec, load_spec
-from aidm.experiments.store import Store
+from aidm.experiments.store import Store, stale_notice
 
 EXECUTORS = ("local", "dask")
 
@@ -41,6 +48,14 @@ class SweepReport:
     computed_by: dict[tuple[str, str], list[tuple[str, float | None]]] = field(default_factory=dict)
     worker_peak_rss_mib: dict[int, float] = field(default_factory=dict)
     """Peak resident memory [MiB] of each worker process (by pid) that computed a run."""
+    stale_set_aside: int = 0
+    """Stale runs moved to ``<results>/stale/`` before the sweep (recomputed if the spec has them)."""
+    stale_kept: int = 0
+    """Runs of this spec counted as done although other model code computed them (``keep_stale``)."""
+
+
+def _print_notice(text: str) -> None:
+    print(f"note: {text}", file=sys.stderr, flush=True)
 
 
 def default_jobs() -> int:
@@ -69,6 +84,8 @@ def run_sweep(
     progress: bool = True,
     console: Any = None,
     on_row: Callable[[dict[str, Any]], None] | None = None,
+    keep_stale: bool = False,
+    notice: Callable[[str], None] | None = _print_notice,
 ) -> SweepReport:
     """Run every run of ``spec`` that ``results`` does not hold yet.
 
@@ -82,6 +99,8 @@ def run_sweep(
       limit: compute at most this many of the missing runs (in sweep order).
       retry_errors: also recompute runs stored with status ``error``.
       progress: show the progress bar (on ``console``, default stderr).
+      keep_stale: keep runs that other model code computed and count them as done (module doc).
+      notice: called with the one-line message about stale runs (None: silent).
     """
     loaded = spec if isinstance(spec, LoadedSpec) else load_spec(spec)
     if scheduler:
@@ -95,15 +114,30 @@ def run_sweep(
     store = Store(results)
     t0 = time.perf_counter()
     with store:
-        done = store.done_keys()
+        stale = store.stale()
+        set_aside = 0
+        if stale and not keep_stale:
+            where = store.set_aside(stale)
+            set_aside = len(stale)
+            if notice is not None:
+                notice(stale_notice(results, stale, f"moved to {where}/ and recomputed where this spec has them "
+                                                    "(--keep-stale keeps them)"))
+            stale = store.stale()
+        stored = store.resolve(runs, keep_stale=keep_stale, stale=stale)
         if retry_errors:
-            done -= store.error_keys({r.run_key for r in runs})
-        todo = [r for r in runs if r.run_key not in done]
-        skipped = [r for r in runs if r.run_key in done]
+            errors = store.error_keys(set(stored.values()))
+            stored = {k: v for k, v in stored.items() if v not in errors}
+        kept = sum(1 for k, v in stored.items() if k != v)
+        if stale and keep_stale and notice is not None:
+            notice(stale_notice(results, stale, f"kept (--keep-stale): {kept} of them stand for runs of this spec "
+                                                "and are not recomputed; reports mark them stale"))
+        todo = [r for r in runs if r.run_key not in stored]
+        skipped = [r for r in runs if r.run_key in stored]
         if limit is not None:
             todo = todo[: max(0, int(limit))]
         report = SweepReport(spec=loaded.name, results=Path(results), planned=len(runs), skipped=len(skipped),
-                             pending=len(todo), planned_by=_by(runs), skipped_by=_by(skipped))
+                             pending=len(todo), planned_by=_by(runs), skipped_by=_by(skipped),
+                             stale_set_aside=set_aside, stale_kept=kept)
         bar = _Progress(len(todo), loaded.name, progress, console)
 
         def on_result(run: Run, row: dict[str, Any], trace: Any, worker: Any = None) -> None:

@@ -168,25 +168,31 @@ class _Stored:
     run: Run
     row: dict[str, Any]
     store: Store
+    key: str
+    """The stored key (the run's own, or a stale run's with ``keep_stale``)."""
 
     def columns(self) -> dict[str, np.ndarray]:
-        cols, _ = read_parquet(self.store.trace_path(self.run.run_key))
+        cols, _ = read_parquet(self.store.trace_path(self.key))
         return cols
 
 
-def _stored(store: Store, runs: Iterable[Run], remeasure: bool = True) -> list[_Stored]:
+def _stored(store: Store, runs: Iterable[Run], remeasure: bool = True, keep_stale: bool = False) -> list[_Stored]:
     """The finished runs of ``runs`` with their summary rows. With ``remeasure`` the
     measurements are recomputed from the stored trace with the current analysis code (a store
-    keeps the row its run wrote; the measurement definitions may have changed since)."""
-    done = store.done_keys()
+    keeps the row its run wrote; the measurement definitions may have changed since). With
+    ``keep_stale`` a run that other model code computed stands for the run of the same id
+    (``Store.resolve``)."""
+    runs = list(runs)
+    stored = store.resolve(runs, keep_stale=keep_stale)
     out = []
     for r in runs:
-        if r.run_key in done:
-            row = store.read_summary(r.run_key)
+        if r.run_key in stored:
+            key = stored[r.run_key]
+            row = store.read_summary(key)
             if row.get("status") == "ok":
-                item = _Stored(r, row, store)
-                if remeasure and store.trace_path(r.run_key).exists():
-                    cols, meta = read_parquet(store.trace_path(r.run_key))
+                item = _Stored(r, row, store, key)
+                if remeasure and store.trace_path(key).exists():
+                    cols, meta = read_parquet(store.trace_path(key))
                     item.row = {**row, **summarise(from_columns(cols, meta), r.scenario)}
                 out.append(item)
     return out
@@ -484,11 +490,13 @@ def _statistics(stored: list[_Stored], seed: int = 0) -> list[Verdict]:
 # ----------------------------------------------------------------------------- evaluate
 
 
-def evaluate(results: str | Path, spec: LoadedSpec, sections: Sequence[str] | None = None) -> list[Verdict]:
-    """Verdicts of the chosen ``sections`` from the runs of ``spec`` stored in ``results``."""
+def evaluate(results: str | Path, spec: LoadedSpec, sections: Sequence[str] | None = None,
+             keep_stale: bool = False) -> list[Verdict]:
+    """Verdicts of the chosen ``sections`` from the runs of ``spec`` stored in ``results``
+    (with ``keep_stale``, runs of other model code stand for this code's: ``Store.resolve``)."""
     chosen = tuple(sections) if sections else SECTIONS
     store = Store(results)
-    stored = _stored(store, expand(spec))
+    stored = _stored(store, expand(spec), keep_stale=keep_stale)
     out: list[Verdict] = []
     builders = {"evidence": _evidence, "front-to-rear": _front_to_rear, "lateral-incursion": _lateral,
                 "intersection": _intersection, "benign": _benign, "statistics": _statistics}

@@ -56,6 +56,7 @@ from aidm.analysis import statistics as S
 from aidm.analysis.source_data import deposit_targets
 from aidm.experiments.gsa import is_design_label
 from aidm.experiments.gsa import report_section as gsa_report_section
+from aidm.fingerprint import model_fingerprint
 from aidm.viz import experiment_figures as F
 
 DEFAULT_PARAM_SET = "default"
@@ -287,6 +288,8 @@ figure img{max-width:100%;border:1px solid #ddd}
 figcaption{font-size:12px;color:#555;max-width:800px}
 pre{background:#f7f7f7;padding:.5em;font-size:11px;overflow-x:auto;max-height:30em}
 .small{font-size:12px;color:#555}
+.stale{color:#a00;font-weight:bold}
+.stale-warning{background:#fde2e2;border:1px solid #a00;padding:.5em}
 """
 
 
@@ -365,9 +368,38 @@ def _header(results_dir: Path, rows: list[dict]) -> str:
         ("runs", f"{len(rows)} ({status.get('ok', 0)} ok, {sum(v for k, v in status.items() if k != 'ok')} failed)"),
         ("specification(s)", _e(", ".join(specs) or "—")),
         ("package version(s) of the runs", _e(", ".join(versions) or "—")),
-        ("report built by", f"aidm {_e(aidm.__version__)}, {now}"),
+        ("model fingerprint(s) of the runs", _fingerprints_cell(rows)),
+        ("report built by", f"aidm {_e(aidm.__version__)}, model fingerprint {_e(model_fingerprint())}, {now}"),
     ]
-    return "<table>" + "".join(f"<tr><th>{k}</th><td>{v}</td></tr>" for k, v in items) + "</table>"
+    table = "<table>" + "".join(f"<tr><th>{k}</th><td>{v}</td></tr>" for k, v in items) + "</table>"
+    return _stale_warning(rows) + table
+
+
+def _fingerprint_counts(rows: list[dict]) -> Counter:
+    return Counter(r.get("model_fingerprint") for r in rows)
+
+
+def _fingerprints_cell(rows: list[dict]) -> str:
+    """Each model fingerprint of the runs with its count; the ones that are not this code's
+    marked stale (``aidm.experiments.store``: kept with --keep-stale, or never re-swept)."""
+    current = model_fingerprint()
+    out = []
+    for fp, n in _fingerprint_counts(rows).most_common():
+        name = "none (made before model fingerprints)" if fp is None else fp
+        mark = "this code" if fp == current else '<span class="stale">stale: other model code</span>'
+        out.append(f"{_e(name)}: {n} runs ({mark})")
+    return "<br>".join(out) or "—"
+
+
+def _stale_warning(rows: list[dict]) -> str:
+    """A warning box at the top when some runs were computed by other model code."""
+    current = model_fingerprint()
+    n = sum(1 for r in rows if r.get("model_fingerprint") != current)
+    if not n:
+        return ""
+    return (f'<p class="stale-warning"><b>{n} of {len(rows)} runs were computed by other model code</b> (another model '
+            f'fingerprint; this code is {_e(current)}): their numbers below may not be what this code gives. '
+            "Re-run the sweep without <code>--keep-stale</code> to recompute them.</p>")
 
 
 def _reproduction_table(default_rows, variants, metrics, seed, n_samples) -> str:
