@@ -44,7 +44,7 @@ def act_loop(steps: int, seed: int) -> dict[str, dict[str, list[float]]]:
     import numpy as np
 
     from aidm import HumanDriver, RoadDescription, VehicleState
-    from aidm.world.scenario import front_to_rear
+    from aidm.world.scenarios_lib import front_to_rear
     from aidm.world.world import World
 
     sc = front_to_rear(15.0, 1.5, n_steps=steps)
@@ -132,7 +132,7 @@ def main(argv: list[str] | None = None) -> int:
         disable_persistent_cache()
     from aidm.agent.presets import resolve
     from aidm.sim import run
-    from aidm.world.scenario import front_to_rear
+    from aidm.world.scenarios_lib import front_to_rear
 
     out: dict = {}
     bench = run_benchmark(steps=args.steps, seed=args.seed)

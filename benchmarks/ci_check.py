@@ -70,7 +70,7 @@ def calibration_s(repeats: int = 31) -> float:
 def measure(steps: int) -> dict:
     from aidm.agent.presets import resolve
     from aidm.sim import run
-    from aidm.world.scenario import front_to_rear
+    from aidm.world.scenarios_lib import front_to_rear
 
     sc = front_to_rear(15.0, 1.5, n_steps=steps)
     params = resolve(scenario_overrides=sc.driver_overrides)

@@ -44,7 +44,7 @@ def highway_braking(out: Path, overrides: dict | None, speed: float = 20.0, gap:
     from aidm.integrations.highway_env import AIDMVehicle, BrakingVehicle
     from aidm.seeding import run_seed
     from aidm.sim import run
-    from aidm.world.scenario import front_to_rear
+    from aidm.world.scenarios_lib import front_to_rear
 
     cls = AIDMVehicle.configure("ExampleAIDM", overrides=overrides) if overrides else AIDMVehicle
     sc = front_to_rear(speed, gap)

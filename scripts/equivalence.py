@@ -49,7 +49,7 @@ def _one(job):
     from aidm.fastmath import REFERENCE_PATHS
     from aidm.seeding import run_seed
     from aidm.sim import run
-    from aidm.world.scenario import front_to_rear
+    from aidm.world.scenarios_lib import front_to_rear
     from aidm.world.scenarios_lib import build
 
     sc = front_to_rear(kw["speed"], kw["gap"]) if name == "front-to-rear" else build(name, **kw)

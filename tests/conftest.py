@@ -17,7 +17,7 @@ import pytest
 import aidm  # noqa: F401  (enables float64)
 from aidm.agent.bundle import numeric
 from aidm.agent.presets import resolve
-from aidm.world.scenario import front_to_rear
+from aidm.world.scenarios_lib import front_to_rear
 
 DT = 0.2
 

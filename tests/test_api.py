@@ -20,7 +20,7 @@ from aidm import Action, HumanDriver, InputError, RoadDescription, VehicleState
 from aidm.agent.presets import resolve
 from aidm.sim import run
 from aidm.sim.trace import read_parquet
-from aidm.world.scenario import front_to_rear
+from aidm.world.scenarios_lib import front_to_rear
 from aidm.world.world import World
 
 TINY = {

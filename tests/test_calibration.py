@@ -24,6 +24,7 @@ pytest.importorskip("optuna")
 
 from aidm.analysis import human  # noqa: E402
 from aidm.analysis import statistics as S  # noqa: E402
+from aidm import scenario_kinds as K
 from aidm.cli import app  # noqa: E402
 from aidm.experiments import SpecError, Store, expand, load_spec, parse_spec  # noqa: E402
 from aidm.experiments import gsa  # noqa: E402
@@ -67,7 +68,7 @@ def test_sensitivity_dry_run_lists_70400_runs_and_profiles_exist():
 
 def _metric(key, samples):
     samples = np.asarray(samples, dtype=float)
-    return S.MetricResult(key=key, label=S.METRICS[key][0], unit="s", mean=float(samples.mean()), sd=float(samples.std(ddof=1)),
+    return S.MetricResult(key=key, label=K.METRICS[key][0], unit="s", mean=float(samples.mean()), sd=float(samples.std(ddof=1)),
                           n=10, samples=samples)
 
 

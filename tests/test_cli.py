@@ -24,7 +24,7 @@ from aidm.config import ConfigInput, load_config, parse_set, resolve_config
 from aidm.io import to_toml
 from aidm.seeding import run_identity, run_seed
 from aidm.sim.trace import read_parquet
-from aidm.world.scenario import front_to_rear
+from aidm.world.scenarios_lib import front_to_rear
 
 runner = CliRunner()
 

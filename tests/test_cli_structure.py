@@ -3,6 +3,8 @@
 - The modules of the ``aidm.cli`` package import one another without a cycle (read from their
   source with ``ast``: every import statement, also those inside functions, and relative ones);
   ``aidm.cli.common``, the shared input handling, imports none of the others.
+- No import cycle anywhere in ``aidm`` (the same scan over every module of the package: a lazy
+  import inside a function closes a circle as much as a module-level one does).
 - Nothing under ``scripts/``, ``benchmarks/`` or ``tools/`` imports ``aidm.cli``: developer
   tools use the library's public modules (``aidm.config``, ``aidm.io``, ``aidm.sim.benchmark``),
   so they run from an installed package and do not depend on the command line's internals.
@@ -136,6 +138,22 @@ def test_no_import_cycle_among_the_modules_of_aidm_cli():
     graph = import_graph(cli_sources())
     assert graph["aidm.cli.main"], "the graph found no imports at all: the scan is broken"
     assert find_cycle(graph) is None, f"import cycle in aidm.cli: {' -> '.join(find_cycle(graph))}"
+
+
+def package_sources() -> dict[str, tuple[str, bool]]:
+    pkg_dir = CLI_DIR.parent
+    return {module_name(p, pkg_dir, "aidm"): (p.read_text(), p.name == "__init__.py") for p in sorted(pkg_dir.rglob("*.py"))}
+
+
+def test_no_import_cycle_anywhere_in_the_package():
+    graph = import_graph(package_sources(), package="aidm")
+    assert len(graph) > 80 and graph["aidm.experiments.sweep"] and graph["aidm.agent.driver"], "the scan is broken"
+    # the three circles that were lazy imports for old paths (issue 23, item 4) are gone
+    assert "aidm.scenario_kinds" not in graph["aidm.analysis.statistics"]
+    assert "aidm.experiments.gsa" not in graph["aidm.experiments.spec"]
+    assert "aidm.world.scenarios_lib" not in graph["aidm.world.scenario"]
+    cycle = find_cycle(graph)
+    assert cycle is None, f"import cycle in aidm: {' -> '.join(cycle)}"
 
 
 def test_the_shared_input_module_imports_no_other_cli_module():

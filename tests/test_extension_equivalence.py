@@ -9,7 +9,7 @@ import aidm  # noqa: F401  (float64)
 from aidm.agent.bundle import numeric
 from aidm.agent.presets import resolve
 from aidm.agent.preferences import make_pragmatic
-from aidm.world.scenario import front_to_rear
+from aidm.world.scenarios_lib import front_to_rear
 
 
 def _setup(h=8, n=6, m=5, seed=0):

@@ -23,7 +23,7 @@ from aidm.agent.presets import resolve  # noqa: E402
 from aidm.gym import ENV_IDS, AIDMEnv, ScriptedPolicy  # noqa: E402
 from aidm.seeding import run_seed  # noqa: E402
 from aidm.sim import run  # noqa: E402
-from aidm.world.scenario import front_to_rear  # noqa: E402
+from aidm.world.scenarios_lib import front_to_rear  # noqa: E402
 from aidm.world.scenarios_lib import lateral_incursion  # noqa: E402
 
 TINY = TINY_OVERRIDES

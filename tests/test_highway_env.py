@@ -28,7 +28,7 @@ from aidm.agent.presets import resolve  # noqa: E402
 from aidm.analysis.front_to_rear import brake_onset  # noqa: E402
 from aidm.integrations import highway_env as H  # noqa: E402
 from aidm.sim import run  # noqa: E402
-from aidm.world.scenario import front_to_rear  # noqa: E402
+from aidm.world.scenarios_lib import front_to_rear  # noqa: E402
 
 TINY = TINY_OVERRIDES
 F2R_OVERRIDES = front_to_rear(15.0, 1.5).driver_overrides  # what the published preset applies in front-to-rear

@@ -24,7 +24,7 @@ def floats(lo, hi):
 import aidm  # noqa: F401  (float64)
 from aidm.world.collision import box_corners, boxes_overlap
 from aidm.world.road import Lane, StraightRoad
-from aidm.world.scenario import front_to_rear
+from aidm.world.scenarios_lib import front_to_rear
 from aidm.world.scripts import BrakingScript, ConstantScript, controls
 from aidm.world.vehicle import VehicleParams, bicycle_step
 from aidm.world.world import World

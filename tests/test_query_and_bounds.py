@@ -8,7 +8,8 @@ from typer.testing import CliRunner
 
 from aidm.cli import app
 from aidm.experiments.query import QueryRefused, query
-from aidm.experiments.spec import SpecError, parse_spec
+from aidm.experiments.loading import parse_spec
+from aidm.experiments.spec import SpecError
 from aidm.experiments.store import Store
 
 runner = CliRunner()

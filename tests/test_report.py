@@ -18,6 +18,8 @@ import pytest
 
 from aidm.analysis import human
 from aidm.analysis import statistics as S
+from aidm import scenario_kinds as K
+from aidm.scenario_kinds import lateral_incursion as LAT_KIND
 from aidm.viz import experiment_figures as F
 from aidm.viz import report as R
 
@@ -147,12 +149,12 @@ def test_report_is_self_contained_and_complete(built):
     refs = re.findall(r'\b(?:src|href)\s*=\s*"([^"]*)"', text)
     assert refs and all(r.startswith("data:image/png;base64,") for r in refs)
     assert "<script" not in text and "url(" not in text and "<link" not in text
-    for label, _unit in S.METRICS.values():
+    for label, _unit in K.METRICS.values():
         assert label in text
     for v in ("full", "no-pedal-constraints"):
         assert f"<th>{v}</th>" in text
     # missing human numbers are said, not invented
-    assert "n/a: " + S.NO_LATERAL_COUNTS in text  # in the table cells
+    assert "n/a: " + LAT_KIND.NO_LATERAL_COUNTS in text  # in the table cells
     assert html.escape(human.MISSING["lateral_incursion_outcome_counts"]) in text  # the human column and the data section
     # targets (aidm/data/targets): the deposit's front-to-rear collision rate and medium-incursion share
     assert "7.3 %" in text and "82.8 %" in text
@@ -194,7 +196,7 @@ def test_report_is_reproducible(built, tmp_path):
 def test_figure_functions_cope_with_missing_scenarios():
     for fig in (F.p_brake_only_vs_gap([]), F.brake_rt_vs_gap([]), F.decel_vs_inverse_ttc([]),
                 F.outcome_bars([], "lateral-incursion"), F.rt_boxplots([], "intersection"),
-                F.ablation_grid({"full": S.all_metrics([], rng=0, n_samples=10)}), F.sensitivity_boxplots({})):
+                F.ablation_grid({"full": K.all_metrics([], rng=0, n_samples=10)}), F.sensitivity_boxplots({})):
         assert F.png_bytes(fig).startswith(b"\x89PNG")
 
 

@@ -21,7 +21,8 @@ from aidm.world import scenarios_lib as L
 from aidm.world.loader import load_scenario, parse_scenario, shipped_scenarios
 from aidm.world.norms import LaneNorm, PavedNorm, RegionNorm, StopLineNorm
 from aidm.world.road import ArcBand, Band, Fillet, Lane, Polygon, Rect, StopLine, StraightRoad
-from aidm.world.scenario import Scenario, VehicleInit, front_to_rear
+from aidm.world.scenario import Scenario, VehicleInit
+from aidm.world.scenarios_lib import front_to_rear
 from aidm.world.scripts import (
     Active,
     IncursionScript,

@@ -14,6 +14,10 @@ from scipy.spatial.distance import jensenshannon
 from aidm.analysis import front_to_rear as f2r
 from aidm.analysis import human
 from aidm.analysis import statistics as S
+from aidm import scenario_kinds as K
+from aidm.scenario_kinds import front_to_rear as F2R_KIND
+from aidm.scenario_kinds import lateral_incursion as LAT_KIND
+from aidm.scenario_kinds import intersection as INT_KIND
 from aidm.sim.trace import Trace
 
 # --- I: closed form -------------------------------------------------------------------------
@@ -295,16 +299,16 @@ def f2r_rows(offset_rt=0.0, offset_decel=0.0):
 
 
 def test_front_to_rear_metrics_from_rows():
-    exact = S.front_to_rear_metrics(f2r_rows(), rng=0, n_samples=500)
+    exact = F2R_KIND.front_to_rear_metrics(f2r_rows(), rng=0, n_samples=500)
     assert exact["I_rt"].mean == pytest.approx(0.0, abs=1e-12) and exact["I_rt"].n == 18  # 0.5 s gap dropped
     assert exact["I_rt"].detail["n_dropped"] == 6
     assert exact["I_decel"].mean == pytest.approx(0.0, abs=1e-12) and exact["I_decel"].n == 24
-    shifted = S.front_to_rear_metrics(f2r_rows(offset_rt=0.3, offset_decel=-1.0), rng=0, n_samples=500)
+    shifted = F2R_KIND.front_to_rear_metrics(f2r_rows(offset_rt=0.3, offset_decel=-1.0), rng=0, n_samples=500)
     # constant offsets are shrunk towards 0 by the prior but keep their sign and size order
     assert 0.2 < shifted["I_rt"].mean <= 0.3
     assert 0.6 < shifted["I_decel"].mean <= 1.0
     assert shifted["I_decel_slope"].mean == pytest.approx(shifted["I_decel"].mean, rel=0.05)
-    none = S.front_to_rear_metrics([], rng=0, n_samples=10)
+    none = F2R_KIND.front_to_rear_metrics([], rng=0, n_samples=10)
     assert none["I_rt"].mean is None and "no run" in none["I_rt"].reason
 
 
@@ -318,13 +322,13 @@ def lateral_rows():
 
 
 def test_lateral_incursion_metrics_from_rows():
-    res = S.lateral_incursion_metrics(lateral_rows(), rng=0, n_resamples=300)
+    res = LAT_KIND.lateral_incursion_metrics(lateral_rows(), rng=0, n_resamples=300)
     assert res["JSD_lateral"].mean is None and "not" in res["JSD_lateral"].reason
     w = res["W_lateral"]
     assert w.detail["estimate"] == pytest.approx(0.0, abs=1e-12)  # the model is the human pseudo-sample
     assert len(w.detail["components"]) == 6 and w.mean > 0 and w.sd > 0  # resampling noise only
     shifted = [dict(r, **{k: r[k] + 0.5 for k in ("brake_rt", "steer_rt") if k in r}) for r in lateral_rows()]
-    assert S.lateral_incursion_metrics(shifted, rng=0, n_resamples=300)["W_lateral"].detail["estimate"] == pytest.approx(0.5)
+    assert LAT_KIND.lateral_incursion_metrics(shifted, rng=0, n_resamples=300)["W_lateral"].detail["estimate"] == pytest.approx(0.5)
 
 
 def test_intersection_metrics_from_rows():
@@ -332,7 +336,7 @@ def test_intersection_metrics_from_rows():
             for _ in range(32)]
     rows += [{"scenario": "intersection", "status": "ok", "scenario_variant": "rns",
               "outcome": "collision" if i < 30 else "avoided_by_braking", "brake_rt": 0.7} for i in range(52)]
-    res = S.intersection_metrics(rows, rng=0, n_resamples=300)
+    res = INT_KIND.intersection_metrics(rows, rng=0, n_resamples=300)
     jsd = res["JSD_intersection"]
     # rs: model 32/32 collided, humans 0/26 -> 1 bit; rns: 30/52 = 15/26 -> 0; mean 0.5
     assert jsd.detail["estimate"] == pytest.approx(0.5, abs=1e-12)
@@ -344,8 +348,8 @@ def test_intersection_metrics_from_rows():
 
 
 def test_all_metrics_orders_every_metric():
-    res = S.all_metrics(f2r_rows() + lateral_rows(), rng=0, n_samples=200)
-    assert list(res) == list(S.METRICS)
+    res = K.all_metrics(f2r_rows() + lateral_rows(), rng=0, n_samples=200)
+    assert list(res) == list(K.METRICS)
     assert res["JSD_intersection"].mean is None
 
 

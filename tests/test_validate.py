@@ -8,7 +8,7 @@ from typer.testing import CliRunner
 from aidm.cli import app
 from aidm.experiments import validate as V
 from aidm.experiments.expand import expand
-from aidm.experiments.spec import load_spec
+from aidm.experiments.loading import load_spec
 from aidm.experiments.store import Store
 
 runner = CliRunner()

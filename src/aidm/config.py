@@ -36,7 +36,8 @@ from typing import Any, Mapping
 
 from aidm.agent.params import DriverParams
 from aidm.agent.presets import VARIANTS, ConfigError, resolve
-from aidm.world.scenario import MAX_STEPS, Scenario, front_to_rear
+from aidm.world.scenario import MAX_STEPS, Scenario
+from aidm.world.scenarios_lib import front_to_rear
 
 __all__ = [
     "BARE_KEY", "CONFIG_KEYS", "DEFAULT_PRESET", "DEFAULT_VARIANT", "ConfigError", "ConfigInput", "InputError",

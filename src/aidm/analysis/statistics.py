@@ -42,14 +42,8 @@ The paper's metrics from summary rows are declared by the scenario kinds (``aidm
 one module per kind, e.g. ``aidm.scenario_kinds.front_to_rear.front_to_rear_metrics``, with the
 definitions and our choices there, docs/model.md §8.6); they return ``MetricResult`` objects built
 with the helpers here (``regression_metric``, ``wasserstein_metric``, ``missing_metric``). What
-loops over the registry:
-
-- ``all_metrics(rows, rng=...)``: every registered kind's metrics, in registration order (one
-  child generator per kind with metrics, so adding a kind does not change the others' draws);
-- ``METRICS`` (key -> (label, unit)) and ``PAPER_FULL_MODEL`` (key -> the paper's Fig. 6 value):
-  read-only mappings over the registry, current on every access (a kind registered later shows
-  in them); ``front_to_rear_metrics``, ``lateral_incursion_metrics``, ``intersection_metrics`` and
-  ``NO_LATERAL_COUNTS`` are the kind modules', importable from here as before.
+loops over the registry (``all_metrics``, ``METRICS``, ``PAPER_FULL_MODEL``) is the registry's
+own (``aidm.scenario_kinds.fit_metrics``): this module is below the kinds and imports none of them.
 
 A metric whose human data are missing has ``mean = None`` and a ``reason``; ``mean`` of a
 bootstrapped metric is the mean of its replicates (the paper's "expected value"); the estimate on
@@ -58,7 +52,7 @@ the original data is ``detail['estimate']``.
 
 from __future__ import annotations
 
-from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any, Protocol
 
@@ -376,66 +370,6 @@ class MetricResult:
         return None if self.samples is None else np.percentile(self.samples, q)
 
 
-class RegistryView(Mapping):
-    """A read-only mapping computed (by ``build()``) from the scenario-kind registry on every
-    access, so that it includes kinds registered after it was imported."""
-
-    def __init__(self, build: Callable[[], dict[str, Any]], doc: str):
-        self._build = build
-        self.__doc__ = doc
-
-    def __getitem__(self, key: str) -> Any:
-        return self._build()[key]
-
-    def __iter__(self) -> Iterator[str]:
-        return iter(self._build())
-
-    def __len__(self) -> int:
-        return len(self._build())
-
-    def __repr__(self) -> str:
-        return repr(self._build())
-
-
-def _kinds():
-    from aidm import scenario_kinds  # on use: the kind modules import this module
-
-    return scenario_kinds
-
-
-METRICS: Mapping[str, tuple[str, str]] = RegistryView(
-    lambda: {m.key: (m.label, m.unit) for _k, m in _kinds().metrics()},
-    "key -> (label, unit) of every registered fit metric, in registration order (the paper's Fig. 6 rows first).")
-"""key -> (label, unit) of every registered fit metric (``aidm.scenario_kinds``), in registration
-order: the paper's Fig. 6 rows (I_rt, I_decel, I_decel_slope, JSD_lateral, W_lateral,
-JSD_intersection, W_intersection), then those of kinds registered later."""
-
-PAPER_FULL_MODEL: Mapping[str, tuple[float, float | None]] = RegistryView(
-    lambda: {m.key: m.paper for _k, m in _kinds().metrics() if m.paper is not None},
-    "key -> (mean, SD or None) of the paper's full-model values (Fig. 6), from the metrics' declarations.")
-"""The paper's Fig. 6 values of the full model, key -> (mean, SD or None where only the mean
-is given), as the kinds declare them (``Metric.paper``): the values named in issue 14 (read from
-the figure; the text states none), the SDs of I_Delta and I_a from the maintainers' decision D4.
-Shown beside ours as the reference."""
-
-_MOVED = {
-    "front_to_rear_metrics": "aidm.scenario_kinds.front_to_rear",
-    "lateral_incursion_metrics": "aidm.scenario_kinds.lateral_incursion",
-    "intersection_metrics": "aidm.scenario_kinds.intersection",
-    "NO_LATERAL_COUNTS": "aidm.scenario_kinds.lateral_incursion",
-}
-
-
-def __getattr__(name: str) -> Any:
-    # the per-kind metric functions live in their kind modules; they stay importable from here
-    if name in _MOVED:
-        import importlib
-
-        _kinds()
-        return getattr(importlib.import_module(_MOVED[name]), name)
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-
-
 def finite_or_none(v) -> float | None:
     """A finite float, or None for None / NaN / non-numbers."""
     if v is None or isinstance(v, bool):
@@ -503,22 +437,3 @@ def wasserstein_metric(key: str, label: str, unit: str, rows: list[Mapping[str, 
         n=sum(c["n_model"] for c in components), samples=replicates,
         detail={"estimate": float(np.mean([c["estimate"] for c in components])), "components": components, "skipped": skipped},
     )
-
-
-def all_metrics(rows: Iterable[Mapping[str, Any]], *, rng: np.random.Generator | int,
-                n_samples: int = N_SAMPLES) -> dict[str, MetricResult]:
-    """Every metric of ``METRICS`` for one set of runs (one variant and parameter set): each
-    registered kind with metrics computes its own (``ScenarioKind.compute_metrics``) from its
-    own child generator (``rng.spawn``, in registration order), ordered as ``METRICS``."""
-    registry = _kinds()
-    rows = list(rows)
-    gen = _rng(rng)
-    with_metrics = [k for k in registry.kinds() if k.metrics]
-    out: dict[str, MetricResult] = {}
-    for kind, child in zip(with_metrics, gen.spawn(len(with_metrics))):
-        got = dict(kind.compute_metrics(rows, rng=child, n_samples=n_samples))
-        missing = [m.key for m in kind.metrics if m.key not in got]
-        if missing:
-            raise ValueError(f"scenario kind {kind.name!r}: compute_metrics returned no {', '.join(missing)}")
-        out.update({m.key: got[m.key] for m in kind.metrics})
-    return out

@@ -1,7 +1,7 @@
 """Experiments: specifications as data, their expansion into runs, executors, the results store.
 
-- ``spec``: the TOML specification format (``load_spec``; shipped: ``paper``, ``quick``,
-  ``sensitivity``) validated by pydantic;
+- ``spec``: the TOML specification format validated by pydantic; ``loading``: reading it
+  (``load_spec``, ``parse_spec``; shipped: ``paper``, ``quick``, ``sensitivity`` and more);
 - ``expand``: runs with their identity, seed, resolved parameters and run key;
 - ``executors`` / ``worker``: local processes (default) or Dask;
 - ``store``: one atomic Parquet trace and summary row per run; ``query``: DuckDB views;
@@ -11,7 +11,8 @@ docs/experiments.md describes the formats and the commands.
 """
 
 from aidm.experiments.expand import Run, expand, sweep_seed
-from aidm.experiments.spec import SpecError, load_spec, parse_spec, shipped_specs
+from aidm.experiments.loading import load_spec, parse_spec
+from aidm.experiments.spec import SpecError, shipped_specs
 from aidm.experiments.store import Store
 from aidm.experiments.sweep import run_sweep
 

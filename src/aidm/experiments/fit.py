@@ -88,6 +88,7 @@ import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
 from aidm.agent.presets import PRESETS, VARIANTS
+from aidm import scenario_kinds as K
 from aidm.analysis import statistics as S
 from aidm.experiments.gsa import METRIC_SCENARIO
 from aidm.experiments.ranges import ParamRange, range_problems
@@ -283,7 +284,7 @@ class DriverObjective:
     def sweep_spec(self, blocks: list[Block], candidates: list[tuple[str, dict[str, Any]]], repetitions: int,
                    include_default: bool, tag: str):
         """An experiment spec of ``blocks`` x the candidates (label, values), paired seeds."""
-        from aidm.experiments.spec import parse_spec
+        from aidm.experiments.loading import parse_spec
 
         data: dict[str, Any] = {
             "name": f"{self.name}/{tag}", "preset": self.spec.preset, "repetitions": repetitions,
@@ -318,7 +319,7 @@ class DriverObjective:
         return rows
 
     def metrics(self, rows: list[dict[str, Any]], names: list[str], n_samples: int, seed: int) -> dict[str, dict[str, Any]]:
-        res = S.all_metrics(rows, rng=np.random.default_rng(np.random.SeedSequence([self.spec.seed, seed])), n_samples=n_samples)
+        res = K.all_metrics(rows, rng=np.random.default_rng(np.random.SeedSequence([self.spec.seed, seed])), n_samples=n_samples)
         return {m: _metric_record(res[m]) for m in names}
 
     def evaluate(self, candidates: list[tuple[str, dict[str, Any]]]) -> list[Evaluation]:
@@ -337,7 +338,7 @@ class DriverObjective:
         spec = self.spec
         out: dict[str, Any] = {}
         train_metrics = sorted({*spec.all_metrics, *[m for m, s in METRIC_SCENARIO.items()
-                                                      if s in {b.scenario for b in spec.training}]}, key=list(S.METRICS).index)
+                                                      if s in {b.scenario for b in spec.training}]}, key=list(K.METRICS).index)
         loaded = self.sweep_spec(spec.training, [best], spec.repetitions, True, "training")
         rows = self._run(loaded)
         out["training"] = {"published": self.metrics(rows.get("default", []), train_metrics, spec.report_samples, 2),

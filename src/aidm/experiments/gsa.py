@@ -18,7 +18,7 @@ A spec gains a ``[global_sensitivity]`` table::
     metrics = ["W_lateral"]      # optional; default: every metric the blocks' scenarios give
     common_random_numbers = true # every point runs with the unchanged configuration's seeds
 
-``apply_design`` (called by ``aidm.experiments.spec.parse_spec``) turns the design into the
+``apply_design`` (called by ``aidm.experiments.loading.parse_spec``) turns the design into the
 spec's ``param_sets``, one per distinct point, labelled ``morris-0000``, ``sobol-0000``, ... and
 each an ordinary parameter set (``set`` values, and ``scale`` factors for ``scale_with``), so
 ``expand``, the executors, the store and resuming work as for any spec. Points are sampled in
@@ -26,7 +26,7 @@ the unit hypercube and mapped onto each range (``ParamRange.value``: linear or l
 integers rounded); a point that two Morris trajectories share is run once.
 
 ``analyse`` computes, per design point, the paper's fit metrics from the stored summary rows
-(``aidm.analysis.statistics.all_metrics``, the mean of each metric's sampling distribution) and
+(``aidm.scenario_kinds.all_metrics``, the mean of each metric's sampling distribution) and
 then per metric and parameter:
 
 - Morris: mu, mu* (mean |elementary effect|) with SALib's bootstrap confidence half-width, and
@@ -65,14 +65,14 @@ LABEL_RE = re.compile(r"^(morris|sobol|trial)-\d{4,}$")
 OUTPUT_JSON = "global_sensitivity.json"
 OUTPUT_CSV = "global_sensitivity.csv"
 OUTPUT_PNG = "global_sensitivity.png"
-METRIC_SCENARIO: Mapping[str, str] = S.RegistryView(
+METRIC_SCENARIO: Mapping[str, str] = scenario_kinds.RegistryView(
     lambda: {m.key: k.name for k, m in scenario_kinds.metrics() if m.computable},
     "metric key -> the scenario kind whose runs give it, for the computable metrics")
 """The computable fit metrics and the scenario kind whose runs give them, from the registry
 (``aidm.scenario_kinds``; ``Metric.computable``): I_rt, I_decel, I_decel_slope (front-to-rear),
 W_lateral (lateral-incursion), JSD_intersection, W_intersection (intersection), then those of
 kinds registered later. D_JS of the lateral incursion has no human counts
-(``statistics.NO_LATERAL_COUNTS``)."""
+(``aidm.scenario_kinds.lateral_incursion.NO_LATERAL_COUNTS``)."""
 MAX_POINTS = 100_000
 
 
@@ -338,7 +338,7 @@ def analyse_outputs(gd: GlobalDesign, unit: np.ndarray, outputs: dict[str, np.nd
 def default_metrics(gd: GlobalDesign, scenarios: set[str]) -> list[str]:
     if gd.metrics is not None:
         return list(gd.metrics)
-    return [m for m in S.METRICS if m in METRIC_SCENARIO and METRIC_SCENARIO[m] in scenarios]
+    return [m for m in scenario_kinds.METRICS if m in METRIC_SCENARIO and METRIC_SCENARIO[m] in scenarios]
 
 
 def analyse(loaded, results: str | Path, *, seed: int = 0) -> dict[str, Any]:
@@ -368,7 +368,7 @@ def analyse(loaded, results: str | Path, *, seed: int = 0) -> dict[str, Any]:
             continue
         # the same draws for every point (common random numbers in the bootstrap, too): with paired
         # runs in the same order, a point whose runs did not change has exactly the same metric
-        res = S.all_metrics(rows, rng=np.random.default_rng(seed), n_samples=gd.metric_samples)
+        res = scenario_kinds.all_metrics(rows, rng=np.random.default_rng(seed), n_samples=gd.metric_samples)
         point_metrics[label] = {m: (res[m].mean if res[m].available else float("nan")) for m in metrics}
     outputs = {m: np.array([point_metrics[lab][m] for lab in design.labels], dtype=float) for m in metrics}
     per = analyse_outputs(gd, design.unit, outputs)
@@ -419,7 +419,7 @@ def figure(result: dict[str, Any]):
         ax = fig.add_subplot(nrow, ncol, j + 1)
         per = result["results"].get(metric, {})
         rows = per.get("indices", [])
-        title = f"{S.METRICS.get(metric, (metric,))[0]}" if metric in S.METRICS else metric
+        title = f"{scenario_kinds.METRICS.get(metric, (metric,))[0]}" if metric in scenario_kinds.METRICS else metric
         if not rows:
             _empty(ax, "not computable: " + str(per.get("reason", "no data")))
             ax.set_title(title, fontsize=8)

@@ -37,11 +37,8 @@ Unknown keys anywhere are rejected with a ``SpecError`` whose message names the 
 
 from __future__ import annotations
 
-import hashlib
 import inspect
-import json
 import math
-import tomllib
 import typing
 from importlib import resources
 from pathlib import Path
@@ -367,52 +364,6 @@ def spec_path(name_or_path: str | Path) -> Path:
         if cand.is_file():
             return Path(str(cand))
     raise SpecError(f"spec: no spec file {str(name_or_path)!r} (not a file; shipped specs: {', '.join(shipped_specs())})")
-
-
-def parse_spec(data: dict[str, Any], *, source: str = "spec", default_name: str = "spec", base: Path | None = None) -> "LoadedSpec":
-    """Validate a parsed spec (a dict); ``base`` is where relative scenario files are looked up."""
-    try:
-        spec = Spec.model_validate(data)
-    except ValidationError as e:
-        raise SpecError(f"{source}: {format_errors(e)}") from None
-    except SpecError as e:
-        raise SpecError(f"{source}: {e}") from None
-    if spec.global_sensitivity is not None:
-        from aidm.experiments.gsa import apply_design  # the design's samples become ordinary param_sets
-
-        spec = apply_design(spec, source)
-    return LoadedSpec(spec=spec, name=spec.name or default_name, source=source, base=base or Path.cwd())
-
-
-def load_spec(name_or_path: str | Path, overrides: dict[str, Any] | None = None) -> "LoadedSpec":
-    """Read and validate a spec file (or a shipped spec by name: ``paper``, ``quick``,
-    ``sensitivity``).
-
-    ``overrides`` (dotted path -> value, e.g. from ``aidm run --set``) are merged over the
-    spec's own ``overrides`` and validated with them. They change every run, so the spec is
-    renamed ``<name>+<8 hex digits of their hash>``: its default results folder and the
-    ``spec`` column of its summaries then differ from the unchanged spec's, so by default a
-    report does not pool runs of the two configurations."""
-    path = spec_path(name_or_path)
-    try:
-        data = tomllib.loads(path.read_text())
-    except tomllib.TOMLDecodeError as e:
-        raise SpecError(f"{path}: malformed TOML: {e}") from None
-    except (OSError, UnicodeDecodeError) as e:
-        raise SpecError(f"{path}: cannot be read: {e}") from None
-    if not overrides:
-        return parse_spec(data, source=str(path), default_name=path.stem, base=path.parent)
-    try:
-        extra = _checked_overrides(overrides)  # flat dotted paths, however they were given
-        merged = {**_checked_overrides(data.get("overrides")), **extra}
-    except ValueError as e:
-        raise SpecError(f"set: {e}") from None
-    data = {**data, "overrides": merged}
-    loaded = parse_spec(data, source=str(path), default_name=path.stem, base=path.parent)
-    digest = hashlib.sha256(json.dumps(extra, sort_keys=True).encode()).hexdigest()[:8]
-    listed = ", ".join(f"{k}={v!r}" for k, v in extra.items())
-    spec = loaded.spec.model_copy(update={"description": f"{loaded.spec.description} [--set {listed}]".strip()})
-    return loaded.model_copy(update={"spec": spec, "name": f"{loaded.name}+{digest}"})
 
 
 class LoadedSpec(BaseModel):

@@ -23,7 +23,8 @@ from pathlib import Path
 from typing import Any, Callable, Iterable
 
 from aidm.experiments.expand import Run, expand
-from aidm.experiments.spec import LoadedSpec, load_spec
+from aidm.experiments.loading import load_spec
+from aidm.experiments.spec import LoadedSpec
 from aidm.experiments.store import Store, stale_notice
 
 EXECUTORS = ("local", "dask")

@@ -48,9 +48,11 @@ from typing import Any, Iterable, Sequence
 import numpy as np
 
 from aidm.analysis import front_to_rear as f2r
-from aidm.analysis import human, source_data, statistics
+from aidm import scenario_kinds
+from aidm.analysis import human, source_data
 from aidm.experiments.expand import Run, expand
-from aidm.experiments.spec import LoadedSpec, parse_spec
+from aidm.experiments.loading import parse_spec
+from aidm.experiments.spec import LoadedSpec
 from aidm.experiments.store import Store
 from aidm.analysis.summaries import summarise
 from aidm.sim.trace import from_columns, read_parquet
@@ -80,7 +82,7 @@ RT_MEDIAN_TOLERANCE = 0.2
 """s: the paper's "median reaction times generally not being apart more than 0.2 s"."""
 FIG6_BOUNDS = {"I_rt": 0.05, "I_decel": 0.6, "W_lateral": 0.55, "JSD_intersection": 0.05, "W_intersection": 0.45}
 """Upper bounds of the full model's Fig. 6 statistics on paper-sized runs (issue 14)."""
-FIG6_PAPER = {k: m for k, (m, _sd) in statistics.PAPER_FULL_MODEL.items()}
+FIG6_PAPER = {k: m for k, (m, _sd) in scenario_kinds.PAPER_FULL_MODEL.items()}
 """The paper's Fig. 6 full-model values (shown as the reference)."""
 BENIGN_SPEED_TOLERANCE = 1.0
 """m/s: the benign control keeps its speed within this of the initial speed."""
@@ -475,7 +477,7 @@ def _statistics(stored: list[_Stored], seed: int = 0) -> list[Verdict]:
     rows = [s.row for s in stored if s.row["variant"] == "full" and s.row["scenario"] in ("front-to-rear", "lateral-incursion", "intersection")]
     if not rows:
         return []
-    res = statistics.all_metrics(rows, rng=seed)
+    res = scenario_kinds.all_metrics(rows, rng=seed)
     out = []
     for key, bound in FIG6_BOUNDS.items():
         m = res.get(key)

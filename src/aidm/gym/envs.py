@@ -133,7 +133,7 @@ class AIDMEnv(gymnasium.Env):
 
     @classmethod
     def front_to_rear(cls, speed: float = 15.0, gap: float = 1.5, **kwargs: Any) -> "AIDMEnv":
-        from aidm.world.scenario import front_to_rear
+        from aidm.world.scenarios_lib import front_to_rear
 
         speed, gap = _finite("speed", speed, "m/s", positive=True), _finite("gap", gap, "s", positive=True)
         sc = front_to_rear(speed, gap)

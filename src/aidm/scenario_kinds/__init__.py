@@ -22,7 +22,8 @@ A new kind is one module (plus its scenario files)::
                           measure=measure, fields=(Field("min_gap", float, "m", "..."),), ...))
 
 Readers of the registry: ``aidm.analysis.summaries`` (the summary row), the results store's
-schema (``aidm.experiments.store``), ``aidm.analysis.statistics.all_metrics`` / ``METRICS``,
+schema (``aidm.experiments.store``), ``all_metrics`` / ``METRICS`` / ``PAPER_FULL_MODEL``
+(``aidm.scenario_kinds.fit_metrics``),
 the spec's scenario names (``aidm.experiments.expand``), the report and its figures
 (``aidm.viz``), the gym environments' response times. Layer: above ``aidm.analysis`` (the kinds
 use its measurement and statistics modules), below ``aidm.experiments`` and ``aidm.viz``.
@@ -38,6 +39,7 @@ from aidm.scenario_kinds.registry import (
     Field,
     Metric,
     RegistryError,
+    RegistryView,
     ScenarioKind,
     build_from_name,
     builders,
@@ -59,9 +61,12 @@ from aidm.scenario_kinds.registry import (
 # the built-in kinds, registered on import in this order
 from aidm.scenario_kinds import front_to_rear, lateral_incursion, intersection, benign, custom  # noqa: E402,I001
 
+# the fit metrics over every registered kind (after the built-ins are registered)
+from aidm.scenario_kinds.fit_metrics import METRICS, PAPER_FULL_MODEL, all_metrics  # noqa: E402
+
 __all__ = [
     "COMMON_FIELDS", "COMMON_HEAD", "COMMON_TAIL", "DESCRIPTION_FIELDS", "RESERVED", "Descriptive", "Field", "Metric",
-    "RegistryError", "ScenarioKind", "benign", "build_from_name", "builders", "custom", "front_to_rear", "get", "intersection", "kind_of",
+    "METRICS", "PAPER_FULL_MODEL", "RegistryError", "RegistryView", "ScenarioKind", "all_metrics", "benign", "build_from_name", "builders", "custom", "front_to_rear", "get", "intersection", "kind_of",
     "kinds", "lateral_incursion", "measurement_fields", "metric", "metrics", "names", "register", "resolve",
     "scenario_variants", "share_text", "summary_fields", "unregister",
 ]

@@ -4,7 +4,7 @@ A *scenario kind* is a family of conflicts that shares its measurements and fit 
 (front-to-rear, lateral incursion, ...). It is declared once, as a ``ScenarioKind``, in one
 module of ``aidm.scenario_kinds`` (or in any module outside the package) and registered with
 ``register``; everything that used to branch on the kind loops over the registry instead
-(``aidm.analysis.summaries``, ``aidm.analysis.statistics.all_metrics`` / ``METRICS``, the
+(``aidm.analysis.summaries``, ``aidm.scenario_kinds.fit_metrics.all_metrics`` / ``METRICS``, the
 store's ``SUMMARY_SCHEMA``, the spec's scenario names, the report's sections).
 
 A declaration holds:
@@ -50,7 +50,7 @@ from __future__ import annotations
 
 import importlib
 import math
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from types import MappingProxyType
 from typing import Any
@@ -451,3 +451,24 @@ def resolve(hook: str | Callable[..., Any] | None) -> Callable[..., Any] | None:
 def share_text(x: float) -> str:
     """A share as the report writes it: ``12.5 %``."""
     return f"{100 * x:.1f} %"
+
+
+class RegistryView(Mapping):
+    """A read-only mapping computed (by ``build()``) from the scenario-kind registry on every
+    access, so that it includes kinds registered after it was imported."""
+
+    def __init__(self, build: Callable[[], dict[str, Any]], doc: str):
+        self._build = build
+        self.__doc__ = doc
+
+    def __getitem__(self, key: str) -> Any:
+        return self._build()[key]
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(self._build())
+
+    def __len__(self) -> int:
+        return len(self._build())
+
+    def __repr__(self) -> str:
+        return repr(self._build())

@@ -24,7 +24,8 @@ from aidm.agent.params import DriverParams
 from aidm.agent.presets import resolve
 from aidm.config import DEFAULT_PRESET, DEFAULT_VARIANT
 from aidm.seeding import run_seed
-from aidm.world.scenario import Scenario, front_to_rear
+from aidm.world.scenario import Scenario
+from aidm.world.scenarios_lib import front_to_rear
 
 __all__ = ["disable_persistent_cache", "run_benchmark"]
 

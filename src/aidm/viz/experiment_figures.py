@@ -47,7 +47,7 @@ from matplotlib.figure import Figure
 from aidm import scenario_kinds as K
 from aidm.analysis import human
 from aidm.analysis.source_data import deposit_targets
-from aidm.analysis.statistics import METRICS, SNR_THRESHOLD, MetricResult, RegressionMAE
+from aidm.analysis.statistics import SNR_THRESHOLD, MetricResult, RegressionMAE
 from aidm.analysis.statistics import finite_or_none as _num
 
 VARIANT_ORDER = (
@@ -334,7 +334,7 @@ def ablation_grid(table: Mapping[str, Mapping[str, MetricResult]], metrics: Sequ
     """Every variant (x) x every metric (one panel each): mean +- SD, as the paper's Fig. 6; a
     panel whose metric is not computable for any variant says why. ``reference`` (metric ->
     (mean, SD or None)): the paper's full-model values, drawn as a red diamond beside ``full``."""
-    metrics = list(metrics or METRICS)
+    metrics = list(metrics or K.METRICS)
     variants = order_variants(table)
     ncol = 4
     nrow = int(np.ceil(len(metrics) / ncol))
@@ -359,7 +359,7 @@ def ablation_grid(table: Mapping[str, Mapping[str, MetricResult]], metrics: Sequ
             ax.legend(fontsize=6, loc="best")
             ax.set_xticks(range(len(variants)), variants, rotation=60, ha="right", fontsize=7)
             ax.set_xlim(-0.5, len(variants) - 0.5)
-        label, unit = METRICS.get(m, (m, ""))
+        label, unit = K.METRICS.get(m, (m, ""))
         ax.set_title(f"{label} [{unit}]", fontsize=8)
     fig.suptitle("Ablations: mean ± SD (posterior for I, bootstrap for D_JS and W)", fontsize=10)
     return fig
@@ -407,7 +407,7 @@ def sensitivity_boxplots(table: Mapping[str, Mapping[str, MetricResult]], defaul
     the SNR above it. ``params``: the parameters to draw (in this order; default all, sorted)."""
     from aidm.analysis.statistics import snr_of
 
-    metrics = [m for m in (metrics or METRICS)
+    metrics = [m for m in (metrics or K.METRICS)
                if any(t.get(m) is not None and t[m].samples is not None for t in [*table.values(), default or {}])]
     by_param: dict[str, list[tuple[str, Mapping[str, MetricResult]]]] = defaultdict(list)
     for label, res in table.items():
@@ -471,7 +471,7 @@ def sensitivity_boxplots(table: Mapping[str, Mapping[str, MetricResult]], defaul
             else:
                 _empty(ax, "n/a")
             if i == 0:
-                ax.set_title(METRICS.get(m, (m,))[0], fontsize=8)
+                ax.set_title(K.METRICS.get(m, (m,))[0], fontsize=8)
             if j == 0:
                 ax.set_ylabel(p, fontsize=8)
     fig.suptitle(title or ("Sensitivity: boxes 25th-75th, whiskers 5th-95th percentile of each metric's sampling distribution"

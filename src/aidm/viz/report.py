@@ -8,7 +8,7 @@ style is inline, there are no scripts and no links to other resources.
 
 Contents:
 
-- the reproduction table: for every fit metric of the paper (``statistics.METRICS``) and a set
+- the reproduction table: for every fit metric of the paper (``aidm.scenario_kinds.METRICS``) and a set
   of descriptive measures (outcome shares, median response times), per variant our value
   +- SD (posterior SD for I, bootstrap SD otherwise), the human reference, and the
   replication target (the deposit tables shipped in ``aidm/data/targets``; the paper's
@@ -308,8 +308,8 @@ def build_report(results_dir: str | os.PathLike, out: str | os.PathLike, *, n_sa
             continue  # points of a global design or fit candidates: not one-at-a-time settings (global section below)
         (default_rows[v] if _is_default(r) else sens_rows[v][r["param_set"]]).append(r)
     variants = F.order_variants(default_rows)
-    metrics = {v: S.all_metrics(default_rows[v], rng=_rng_for(seed, f"metrics/{v}"), n_samples=n_samples) for v in variants}
-    sens_metrics = {v: {p: S.all_metrics(rs, rng=_rng_for(seed, f"metrics/{v}/{p}"), n_samples=n_samples)
+    metrics = {v: K.all_metrics(default_rows[v], rng=_rng_for(seed, f"metrics/{v}"), n_samples=n_samples) for v in variants}
+    sens_metrics = {v: {p: K.all_metrics(rs, rng=_rng_for(seed, f"metrics/{v}/{p}"), n_samples=n_samples)
                         for p, rs in sorted(sets.items())} for v, sets in sens_rows.items()}
 
     parts = [f"<h1>{_e(title)}</h1>", _header(results_dir, rows)]
@@ -450,7 +450,7 @@ def _figures(default_rows, variants, metrics, sens_metrics) -> str:
         hook = K.resolve(kind.figures)
         if hook is not None and S.ok_rows(rows, kind.name):
             out.extend(_img(fig, alt, caption) for fig, alt, caption in hook(rows, m, v))
-    out.append(_img(F.ablation_grid(metrics, reference=S.PAPER_FULL_MODEL), "Fig. 6-style ablation grid",
+    out.append(_img(F.ablation_grid(metrics, reference=K.PAPER_FULL_MODEL), "Fig. 6-style ablation grid",
                     "Fig. 6 style: every variant × every fit metric, mean ± SD (posterior for I, bootstrap for D_JS and W); "
                     "red diamond: the paper's full-model value (Fig. 6)."))
     for var, table in sens_metrics.items():
@@ -506,11 +506,11 @@ def _sensitivity_table(sens_metrics, metrics) -> str:
     out = []
     for var, table in sens_metrics.items():
         base = metrics.get(var, {})
-        header = ["parameter set"] + [_e(S.METRICS[k][0]) for k in S.METRICS]
+        header = ["parameter set"] + [_e(K.METRICS[k][0]) for k in K.METRICS]
         body = []
         for label, res in [("default", base)] + sorted(table.items()):
             cells = [_e(label)]
-            for k in S.METRICS:
+            for k in K.METRICS:
                 c = _metric_cell(res.get(k))
                 txt = _e(c.text())
                 if label != "default" and c.mean is not None and k in base and base[k].available:

@@ -10,8 +10,7 @@ Norm geometry may be written by name (a string naming one of ``road.regions`` or
 ``road.stop_lines``; ``"carriageway"`` is the road strip): the scenario resolves the names
 when it is validated (see ``aidm.world.norms``), so ``other_norms`` always holds
 self-contained norms. The paper's scenarios are built in ``aidm.world.scenarios_lib`` (the
-front-to-rear builder too; ``aidm.world.scenario.front_to_rear`` still imports it from there)
-and shipped as TOML files (``aidm.world.loader``); docs/scenarios.md describes all of it.
+front-to-rear builder too) and shipped as TOML files (``aidm.world.loader``); docs/scenarios.md describes all of it.
 """
 
 from __future__ import annotations
@@ -111,12 +110,3 @@ def _region(road: StraightRoad, ref: Any, where: str) -> Any:
         have = ", ".join(repr(r.name) for r in road.regions) or "none"
         raise ValueError(f"{where}: no region named {ref!r} on the road (regions: {have}, and 'carriageway')") from None
 
-
-def __getattr__(name: str):
-    # ``front_to_rear`` moved to ``aidm.world.scenarios_lib`` beside the other builders; the
-    # old import path keeps working (imported on use: scenarios_lib imports this module).
-    if name == "front_to_rear":
-        from aidm.world.scenarios_lib import front_to_rear
-
-        return front_to_rear
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
