@@ -9,6 +9,7 @@ from typer.testing import CliRunner
 from aidm.cli import app
 from aidm.experiments.query import QueryRefused, query
 from aidm.experiments.loading import parse_spec
+from aidm.fingerprint import model_fingerprint
 from aidm.experiments.spec import SpecError
 from aidm.experiments.store import Store
 
@@ -20,7 +21,8 @@ def _store(tmp_path):
     with Store(root) as store:
         for i in range(3):
             key = hashlib.sha256(str(i).encode()).hexdigest()
-            store.write({"run_key": key, "spec": "t", "scenario": "benign", "status": "ok", "repetition": i})
+            store.write({"run_key": key, "spec": "t", "scenario": "benign", "status": "ok", "repetition": i,
+                         "model_fingerprint": model_fingerprint()})  # runs of this code: no stale note
     return root
 
 

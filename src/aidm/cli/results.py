@@ -16,12 +16,20 @@ from aidm.io import json_safe
 
 
 def note_stale(results: Path, action: str) -> None:
-    """Print the one-line note about runs of other model code in ``results`` (if any)."""
+    """Print the one-line notes about damaged files (never read: skipped) and runs of other
+    model code (``action``: what this command does with them) in ``results``, if any."""
     import sys
 
     from aidm.experiments.store import Store, stale_notice
 
-    stale = Store(results).stale()
+    store = Store(results)
+    scan = store.scan()
+    if scan.damaged:
+        names = "; ".join(f"{p.parent.name}/{p.name} ({why})" for p, why in scan.damaged[:5])
+        more = f"; and {len(scan.damaged) - 5} more" if len(scan.damaged) > 5 else ""
+        print(f"note: {results}: {len(scan.damaged)} damaged file(s) skipped (aidm run recomputes their runs): "
+              f"{names}{more}", file=sys.stderr, flush=True)
+    stale = store.stale(scan=scan)
     if stale:
         print(f"note: {stale_notice(results, stale, action)}", file=sys.stderr, flush=True)
 

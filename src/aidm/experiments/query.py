@@ -7,7 +7,9 @@
 - ``runs``: every trace row (one per step; the trace columns of ``aidm.sim.trace``) with its
   ``run_key``, read from ``runs/*.parquet``; join with ``summaries`` on ``run_key``.
 
-Temporary files (``.tmp-*``) are never read. An empty folder gives empty views.
+Temporary files (``.tmp-*``) and damaged files (``aidm.experiments.store.Store.scan``: a file
+that is not a whole Parquet file, with the rest of its run) are never read. An empty folder
+gives empty views.
 
 ``query`` is read-only: after the views are created the connection may read only the store's
 own Parquet files (DuckDB's ``allowed_paths`` with ``enable_external_access = false``, then
@@ -22,7 +24,7 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
-from aidm.experiments.store import summary_schema
+from aidm.experiments.store import Store, summary_schema
 
 READING_STATEMENTS = ("SELECT", "EXPLAIN")
 """DuckDB statement types ``query`` executes (``DESCRIBE``, ``SHOW``, ``SUMMARIZE`` parse as SELECT)."""
@@ -50,8 +52,10 @@ def connect(results: str | Path, *, read_only: bool = True):
     import duckdb
 
     root = Path(results)
+    damaged = {str(p) for p, _ in Store(root).scan().damaged}
     con = duckdb.connect(":memory:")
-    summaries, runs = _data_files(root / "summaries"), _data_files(root / "runs")
+    summaries = [f for f in _data_files(root / "summaries") if f not in damaged]
+    runs = [f for f in _data_files(root / "runs") if f not in damaged]
     if summaries:
         con.execute(f"CREATE VIEW summaries AS SELECT * FROM read_parquet({_sql_list(summaries)}, union_by_name = true)")
     else:

@@ -7,6 +7,7 @@ Layout of a results folder::
     .aidm-sweep.lock              held (flock) by the one sweep writing to the folder
     stale/<fingerprint>/          runs set aside because other model code computed them
                                   (``runs/`` and ``summaries/`` as above; a store of its own)
+    damaged/                      files that did not read as whole Parquet files, set aside
 
 **Stale runs.** Every summary row records the ``model_fingerprint`` of the code that computed
 it (``aidm.fingerprint``) and the ``run_id`` (what the run is, without the code); the run key
@@ -17,6 +18,17 @@ deleted, into ``stale/<fingerprint>/``, trace first, so a kill in between leaves
 that the next sweep moves) and recomputes them, or, with ``keep_stale``, counts a stale run
 whose run id matches as done (``resolve``); readers then mark it. ``stale_notice`` is the
 one line every command prints about them.
+
+**Damaged files.** ``scan()`` reads every summary file whole and the footer of every trace
+(a Parquet file ends in its metadata, so a truncated or overwritten file fails there): a file
+that does not read, or a summary whose ``run_key`` is not its file name, is *damaged* (with
+the other file of its run; a missing trace is not: traces may be deleted to save space). A sweep moves such a run's files into ``damaged/`` (never deletes them,
+never reads them as data), names them in one line and recomputes the run.
+
+**Write failures.** A full disk, an exceeded quota or a read-only folder while a run is stored
+raises ``StoreWriteError`` naming the file: the temporary file is removed, so no partial file
+is left under a final name, every run stored before stays, and rerunning the command on free
+space completes the sweep.
 
 A run is *done* when its summary exists; the trace is written first, so a done run of status
 ``ok`` always has its trace. Every file is written under a temporary name (``.tmp-*``) in its
@@ -120,6 +132,53 @@ class StoreLocked(RuntimeError):
     """Another sweep holds the results folder."""
 
 
+class StoreWriteError(RuntimeError):
+    """Storing a run failed (disk full, quota, read-only): see the module doc."""
+
+
+DAMAGED_DIR = "damaged"
+MAX_NAMED = 5
+"""Damaged files named in the one-line notice (the rest are counted)."""
+
+
+def parquet_problem(path: Path, whole: bool = False) -> str | None:
+    """Why ``path`` is not a readable Parquet file, or None. Checks the ``PAR1`` magic at both
+    ends and parses the footer; with ``whole``, also reads every column."""
+    try:
+        size = path.stat().st_size
+        if size < 12:
+            return f"truncated ({size} bytes)"
+        with open(path, "rb") as fh:
+            head = fh.read(4)
+            fh.seek(-4, os.SEEK_END)
+            tail = fh.read(4)
+        if head != b"PAR1" or tail != b"PAR1":
+            return "not a whole Parquet file (truncated or overwritten)"
+        if whole:
+            pq.read_table(path)
+        else:
+            pq.read_metadata(path)
+    except Exception as e:  # pyarrow raises ArrowInvalid, OSError and others for a damaged file
+        return f"unreadable ({type(e).__name__}: {str(e).splitlines()[0] if str(e) else ''})"
+    return None
+
+
+@dataclass
+class StoreScan:
+    """What ``Store.scan`` found: per done run its (fingerprint or None, run id, status), and the
+    damaged files as (path, reason)."""
+
+    rows: dict[str, tuple[str | None, str, str | None]] = field(default_factory=dict)
+    damaged: list[tuple[Path, str]] = field(default_factory=list)
+
+    def damaged_notice(self, root: str | os.PathLike) -> str:
+        names = [f"{p.parent.name}/{p.name} ({why})" for p, why in self.damaged[:MAX_NAMED]]
+        more = len(self.damaged) - len(names)
+        listing = "; ".join(names) + (f"; and {more} more" if more > 0 else "")
+        return (f"{root}: {len(self.damaged)} damaged file{'s' if len(self.damaged) != 1 else ''} moved to "
+                f"{Path(root) / DAMAGED_DIR}/ and their runs recomputed: {listing}")
+
+
 @dataclass
 class StaleRuns:
     """The stored runs that other model code computed (see module doc).
@@ -210,7 +269,8 @@ class Store:
             fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
         except BlockingIOError:
             os.close(fd)
-            raise StoreLocked(f"{self.root}: another sweep is writing to this results folder") from None
+            raise StoreLocked(f"{self.root}: another aidm command is writing to this results folder (it holds the lock "
+                              f"{self.root / LOCK_NAME}); wait for it to finish, or give another --results") from None
         self._lock_fd = fd
         self.remove_temporary()
         return self
@@ -269,34 +329,18 @@ class Store:
         return pq.read_table(self.summary_path(key)).to_pylist()[0]
 
     # -- model fingerprints
-    def fingerprints(self) -> dict[str, tuple[str | None, str]]:
-        """Stored key -> (model fingerprint or None, run id) of every done run (one DuckDB
-        scan of the summary files; a file without the columns was made before fingerprints,
-        and its key is its run id)."""
-        keys = sorted(self.done_keys())
-        if not keys:
-            return {}
-        import duckdb
+    def fingerprints(self, scan: StoreScan | None = None) -> dict[str, tuple[str | None, str]]:
+        """Stored key -> (model fingerprint or None, run id) of every done run that reads (a
+        file without the columns was made before fingerprints, and its key is its run id)."""
+        scan = self.scan() if scan is None else scan
+        return {key: (fp, rid) for key, (fp, rid, _status) in scan.rows.items()}
 
-        files = [str(self.summary_path(k)) for k in keys]
-        listing = "[" + ", ".join("'" + f.replace("'", "''") + "'" for f in files) + "]"
-        con = duckdb.connect(":memory:")
-        try:
-            rel = f"read_parquet({listing}, union_by_name = true)"
-            names = {r[0] for r in con.execute(f"DESCRIBE SELECT * FROM {rel}").fetchall()}
-            fp = "model_fingerprint" if "model_fingerprint" in names else "CAST(NULL AS VARCHAR)"
-            rid = "run_id" if "run_id" in names else "CAST(NULL AS VARCHAR)"
-            rows = con.execute(f"SELECT run_key, {fp}, {rid} FROM {rel}").fetchall()
-        finally:
-            con.close()
-        return {key: (fp, rid or key) for key, fp, rid in rows}
-
-    def stale(self, current: str | None = None) -> StaleRuns:
+    def stale(self, current: str | None = None, scan: StoreScan | None = None) -> StaleRuns:
         """The done runs whose model fingerprint is not ``current`` (default: this code's)."""
         from aidm.fingerprint import model_fingerprint
 
         current = model_fingerprint() if current is None else current
-        return StaleRuns(current, {k: v for k, v in self.fingerprints().items() if v[0] != current})
+        return StaleRuns(current, {k: v for k, v in self.fingerprints(scan).items() if v[0] != current})
 
     def set_aside(self, stale: StaleRuns) -> Path:
         """Move the stale runs into ``stale/<fingerprint>/`` (trace, then summary: each an atomic
@@ -329,8 +373,54 @@ class Store:
 
     # -- writing (the sweep's coordinator only)
     def write(self, row: dict[str, Any], trace: Any | None = None, particles: bool = False) -> None:
-        """Store one run: its trace (if any) first, then its summary row."""
+        """Store one run: its trace (if any) first, then its summary row. ``StoreWriteError``
+        (naming the file) when the file system refuses (disk full, quota, read-only)."""
         key = row["run_key"]
-        if trace is not None:
-            trace.to_parquet(self.trace_path(key), particles=particles)
-        write_table_atomic(summary_table(row), self.summary_path(key))
+        path = self.trace_path(key)
+        try:
+            if trace is not None:
+                trace.to_parquet(path, particles=particles)
+            path = self.summary_path(key)
+            write_table_atomic(summary_table(row), path)
+        except OSError as e:  # pyarrow's IO errors are OSErrors too
+            why = e.strerror or str(e).splitlines()[0]
+            raise StoreWriteError(f"{path}: cannot be written ({why})") from None
+
+    # -- damage
+    def scan(self) -> StoreScan:
+        """Read every done run's summary (whole) and its trace's footer (module doc)."""
+        out = StoreScan()
+        for key in sorted(self.done_keys()):
+            spath, tpath = self.summary_path(key), self.trace_path(key)
+            problem = parquet_problem(spath, whole=True)
+            row: dict[str, Any] = {}
+            if problem is None:
+                table = pq.read_table(spath)
+                row = table.slice(0, 1).to_pylist()[0] if table.num_rows == 1 else {}
+                if table.num_rows != 1:
+                    problem = f"{table.num_rows} rows instead of one"
+                elif row.get("run_key") != key:
+                    problem = f"its run_key is {row.get('run_key')!r}, not its file name"
+            if problem is not None:
+                out.damaged.append((spath, problem))
+                if tpath.exists():
+                    out.damaged.append((tpath, "trace of a damaged summary"))
+                continue
+            if tpath.exists():  # a missing trace is no damage (a user may delete traces to save space)
+                tproblem = parquet_problem(tpath)
+                if tproblem is not None:
+                    out.damaged.append((tpath, tproblem))
+                    out.damaged.append((spath, "summary of a damaged trace"))
+                    continue
+            out.rows[key] = (row.get("model_fingerprint"), row.get("run_id") or key, row.get("status"))
+        return out
+
+    def set_aside_damaged(self, scan: StoreScan) -> Path:
+        """Move the damaged files of ``scan`` into ``damaged/runs`` and ``damaged/summaries``."""
+        base = self.root / DAMAGED_DIR
+        for path, _ in scan.damaged:
+            if path.exists():
+                dest = base / path.parent.name / path.name
+                dest.parent.mkdir(parents=True, exist_ok=True)
+                os.replace(path, dest)
+        return base

@@ -25,7 +25,7 @@ from typing import Any, Callable, Iterable
 from aidm.experiments.expand import Run, expand
 from aidm.experiments.loading import load_spec
 from aidm.experiments.spec import LoadedSpec
-from aidm.experiments.store import Store, stale_notice
+from aidm.experiments.store import StaleRuns, Store, stale_notice
 
 EXECUTORS = ("local", "dask")
 
@@ -53,6 +53,8 @@ class SweepReport:
     """Stale runs moved to ``<results>/stale/`` before the sweep (recomputed if the spec has them)."""
     stale_kept: int = 0
     """Runs of this spec counted as done although other model code computed them (``keep_stale``)."""
+    damaged: int = 0
+    """Damaged files moved to ``<results>/damaged/`` before the sweep (their runs recomputed)."""
 
 
 def _print_notice(text: str) -> None:
@@ -115,7 +117,12 @@ def run_sweep(
     store = Store(results)
     t0 = time.perf_counter()
     with store:
-        stale = store.stale()
+        scan = store.scan()
+        if scan.damaged:
+            store.set_aside_damaged(scan)
+            if notice is not None:
+                notice(scan.damaged_notice(results))
+        stale = store.stale(scan=scan)
         set_aside = 0
         if stale and not keep_stale:
             where = store.set_aside(stale)
@@ -123,7 +130,7 @@ def run_sweep(
             if notice is not None:
                 notice(stale_notice(results, stale, f"moved to {where}/ and recomputed where this spec has them "
                                                     "(--keep-stale keeps them)"))
-            stale = store.stale()
+            stale = StaleRuns(stale.current)
         stored = store.resolve(runs, keep_stale=keep_stale, stale=stale)
         if retry_errors:
             errors = store.error_keys(set(stored.values()))
@@ -138,7 +145,7 @@ def run_sweep(
             todo = todo[: max(0, int(limit))]
         report = SweepReport(spec=loaded.name, results=Path(results), planned=len(runs), skipped=len(skipped),
                              pending=len(todo), planned_by=_by(runs), skipped_by=_by(skipped),
-                             stale_set_aside=set_aside, stale_kept=kept)
+                             stale_set_aside=set_aside, stale_kept=kept, damaged=len(scan.damaged))
         bar = _Progress(len(todo), loaded.name, progress, console)
 
         def on_result(run: Run, row: dict[str, Any], trace: Any, worker: Any = None) -> None:

@@ -55,6 +55,7 @@ from aidm.analysis import human
 from aidm.analysis import statistics as S
 from aidm.analysis.source_data import deposit_targets
 from aidm.experiments.gsa import is_design_label
+from aidm.experiments.store import Store
 from aidm.experiments.gsa import report_section as gsa_report_section
 from aidm.fingerprint import model_fingerprint
 from aidm.viz import experiment_figures as F
@@ -74,9 +75,11 @@ MAX_CONFIGS_SHOWN = 30
 
 
 def summary_files(results_dir: str | os.PathLike) -> list[Path]:
-    """The finished summary files (hidden temporary files of writers in progress are skipped)."""
+    """The finished summary files (hidden temporary files of writers in progress are skipped,
+    and so are damaged files, ``aidm.experiments.store.Store.scan``: never read as data)."""
     folder = Path(results_dir) / "summaries"
-    return sorted(p for p in folder.glob("*.parquet") if not p.name.startswith("."))
+    damaged = {p for p, _ in Store(results_dir).scan().damaged}
+    return sorted(p for p in folder.glob("*.parquet") if not p.name.startswith(".") and p not in damaged)
 
 
 def load_summaries(results_dir: str | os.PathLike, engine: str = "auto") -> list[dict[str, Any]]:
