@@ -125,3 +125,10 @@ def wide_console() -> Console:
     (so that piped tables are not cut at 80 columns)."""
     console = Console()
     return console if console.is_terminal else Console(width=100_000)
+
+
+def store_write_failed(error: Exception) -> typer.Exit:
+    """Print the one-line error of a run that could not be stored (disk full, quota, read-only:
+    ``aidm.experiments.store.StoreWriteError``) and return the exit (code 1) to raise."""
+    print_error("results", f"{error}; every run stored before is kept: free space and run the same command again to resume")
+    return typer.Exit(1)

@@ -22,7 +22,7 @@ from typing import Any, Optional
 
 import typer
 
-from aidm.cli.common import InputError, check_sweep_inputs, fail, print_error, wide_console
+from aidm.cli.common import InputError, check_sweep_inputs, fail, print_error, store_write_failed, wide_console
 from aidm.cli.sweep import run_spec
 from aidm.config import dotted_overrides
 
@@ -67,7 +67,7 @@ def fit_command(
             table.add_row(k, str(v))
         wide_console().print(table)
         return
-    from aidm.experiments.store import StoreLocked
+    from aidm.experiments.store import StoreLocked, StoreWriteError
 
     t0 = time.perf_counter()
     try:
@@ -76,6 +76,8 @@ def fit_command(
         raise fail(InputError("", str(e)))
     except StoreLocked as e:
         raise fail(InputError("results", str(e)))
+    except StoreWriteError as e:
+        raise store_write_failed(e)
     except KeyboardInterrupt:
         print_error("interrupted", f"every finished evaluation is stored in {results}; run the same command again to resume")
         raise typer.Exit(130)

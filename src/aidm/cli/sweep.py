@@ -12,7 +12,7 @@ import typer
 from rich.console import Console
 from rich.table import Table
 
-from aidm.cli.common import SPEC_SET_HELP, InputError, check_sweep_inputs, fail, print_error, wide_console
+from aidm.cli.common import SPEC_SET_HELP, InputError, check_sweep_inputs, fail, print_error, store_write_failed, wide_console
 from aidm.cli.results import build_report
 from aidm.config import dotted_overrides
 
@@ -29,7 +29,7 @@ def run_spec(spec: str, jobs: int | None, executor: str, scheduler: str | None, 
     """Shared by ``run``, ``reproduce`` and ``gsa``: validate, expand, run, print the summary
     table. Returns (loaded spec, results folder, sweep report or None for a dry run)."""
     from aidm.experiments import SpecError, expand, load_spec
-    from aidm.experiments.store import StoreLocked
+    from aidm.experiments.store import StoreLocked, StoreWriteError
     from aidm.experiments.sweep import run_sweep, summary_table
 
     try:
@@ -60,6 +60,8 @@ def run_spec(spec: str, jobs: int | None, executor: str, scheduler: str | None, 
                            retry_errors=retry_errors, progress=True, keep_stale=keep_stale)
     except StoreLocked as e:
         raise fail(InputError("results", str(e)))
+    except StoreWriteError as e:
+        raise store_write_failed(e)
     except KeyboardInterrupt:
         print_error("interrupted", f"every finished run is stored in {results}; run the same command again to resume")
         raise typer.Exit(130)

@@ -10,7 +10,7 @@ from typing import Optional
 import typer
 from rich.table import Table
 
-from aidm.cli.common import SPEC_SET_HELP, InputError, check_sweep_inputs, fail, print_error, wide_console
+from aidm.cli.common import SPEC_SET_HELP, InputError, check_sweep_inputs, fail, print_error, store_write_failed, wide_console
 from aidm.config import dotted_overrides
 from aidm.io import json_safe
 
@@ -29,7 +29,7 @@ def validate_command(
     """Run the fidelity comparisons (resumable) and print a verdict table: per item ours, the
     reference (the deposit or the human data), the tolerance and met / MISSED / info.
     Exit code 0 when every judged item is met, 1 when one is missed, 2 on bad input."""
-    from aidm.experiments.store import StoreLocked
+    from aidm.experiments.store import StoreLocked, StoreWriteError
     from aidm.experiments.sweep import run_sweep
     from aidm.experiments.validate import ValidationError, evaluate, summary_counts, validation_spec
     from aidm.fingerprint import model_fingerprint
@@ -52,6 +52,8 @@ def validate_command(
                            keep_stale=keep_stale)
     except StoreLocked as e:
         raise fail(InputError("results", str(e)))
+    except StoreWriteError as e:
+        raise store_write_failed(e)
     except KeyboardInterrupt:
         print_error("interrupted", f"every finished run is stored in {results}; run the same command again to resume")
         raise typer.Exit(130)
