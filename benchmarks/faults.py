@@ -118,7 +118,9 @@ def outcome(results: Path, reference: dict[str, dict], before: dict[str, float] 
 
 
 def worker_pids(proc: subprocess.Popen) -> list[int]:
-    """PIDs of the Dask worker processes under the command (not the nannies)."""
+    """PIDs of the Dask worker processes under the command: a LocalCluster's nannies run in the
+    command's own process and spawn one worker process each (``multiprocessing.spawn``; the
+    resource tracker is not one)."""
     try:
         children = psutil.Process(proc.pid).children(recursive=True)
     except psutil.NoSuchProcess:
@@ -126,10 +128,7 @@ def worker_pids(proc: subprocess.Popen) -> list[int]:
     out = []
     for c in children:
         try:
-            cmd = " ".join(c.cmdline())
-            parent = c.parent()
-            # a worker is a spawned child of a nanny (itself a spawned child of the command)
-            if "multiprocessing" in cmd and parent is not None and parent.pid != proc.pid:
+            if "spawn_main" in " ".join(c.cmdline()):
                 out.append(c.pid)
         except psutil.Error:
             continue
