@@ -9,7 +9,7 @@ time, run by run):
 1. ``kill-worker``: SIGKILL of one Dask worker process once 3 runs are stored;
 2. ``kill-command``: SIGKILL of the whole command (its process group: client, scheduler,
    nannies and workers) once 4 runs are stored, then the same command again;
-3. ``disk-full``: the results folder on a 2 MiB tmpfs (mounted here; the fault is skipped with
+3. ``disk-full``: the results folder on a 512 KiB tmpfs (the 16 runs need about 1 MB) (mounted here; the fault is skipped with
    its reason where mounting is not allowed), then, after growing it, the same command again;
 4. ``two-commands``: a second ``aidm run`` on the same folder while the first runs;
 5. ``damaged-files``: a finished folder with one summary truncated and one trace overwritten
@@ -185,7 +185,7 @@ def kill_command(work: Path, reference: dict) -> dict:
 def disk_full(work: Path, reference: dict) -> dict:
     mount = work / "tmpfs"
     mount.mkdir(parents=True, exist_ok=True)
-    got = subprocess.run(["mount", "-t", "tmpfs", "-o", "size=2m", "tmpfs", str(mount)], capture_output=True, text=True)
+    got = subprocess.run(["mount", "-t", "tmpfs", "-o", "size=512k", "tmpfs", str(mount)], capture_output=True, text=True)
     if got.returncode != 0:
         return {"skipped": f"cannot mount a tmpfs here: {got.stderr.strip() or got.returncode}"}
     try:

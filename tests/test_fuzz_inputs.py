@@ -85,7 +85,7 @@ texts = st.text(max_size=12) | st.sampled_from(["", "é", "日本", "\u202e", "i
 numbers = (st.integers(*TOML_INT) | st.floats(allow_nan=True, allow_infinity=True)
            | st.sampled_from([0, -1, 1e308, -1e308, 1e-320, 2**63 - 1, -(2**63), math.inf, -math.inf, math.nan]))
 scalars = numbers | texts | st.booleans() | st.datetimes(timezones=st.none())
-fuzz_values = st.recursive(scalars | st.just({}) | st.just([]),
+fuzz_values = st.recursive(scalars | st.builds(dict) | st.builds(list),  # fresh objects (st.just would share one)
                            lambda inner: st.lists(inner, max_size=3) | st.dictionaries(texts, inner, max_size=3),
                            max_leaves=6)
 
@@ -280,3 +280,14 @@ def test_the_checker_catches_a_traceback_a_written_file_and_two_lines():
         with pytest.raises(AssertionError, match=message):
             check([name], {}, cli=fake)
     assert check(["one-line"], {}, cli=fake) == "refused"
+
+
+FOUND = [
+    # scenario files the fuzzing found to raise a traceback (fixed; kept as regression cases)
+    ("scenario.toml", SCENARIOS["cut_in.toml"] | {"other_norms": 1}),
+]
+
+
+@pytest.mark.parametrize("name,doc", FOUND, ids=[f"{n}-{i}" for i, (n, _d) in enumerate(FOUND)])
+def test_inputs_fuzzing_found(name, doc):
+    assert check(["simulate", "@scenario.toml"], {name: tomli_w.dumps(doc)}) == "refused"

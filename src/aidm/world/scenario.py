@@ -68,8 +68,8 @@ class Scenario(StrictModel):
     @classmethod
     def _resolve_norm_names(cls, data: Any) -> Any:
         """Replace names in the norms by the road's regions / stop lines (see module doc)."""
-        if not isinstance(data, dict) or not data.get("other_norms"):
-            return data
+        if not isinstance(data, dict) or not data.get("other_norms") or not isinstance(data["other_norms"], (list, tuple)):
+            return data  # not a list of norms: the field validation reports it
         road = data.get("road", None)
         try:
             road = road if isinstance(road, StraightRoad) else StraightRoad.model_validate(road if road is not None else {})
