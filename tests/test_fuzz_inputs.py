@@ -37,6 +37,7 @@ from typing import Any
 import pytest
 import tomli_w
 from hypothesis import HealthCheck, event, given, settings
+from hypothesis.errors import InvalidArgument
 from hypothesis import strategies as st
 from typer.testing import CliRunner
 
@@ -177,7 +178,7 @@ def check(args: list[str], inputs: dict[str, str], cli: Any = app) -> str:
         written = sorted(str(p.relative_to(cwd)) for p in cwd.rglob("*"))
         assert written == [], f"{argv}: wrote {written}"
         if isinstance(res.exception, Ran) or (res.exit_code == 0 and res.exception is None):
-            event("ran")
+            _event("ran")
             return "ran"
         detail = f"{argv}\nexit {res.exit_code}, exception {res.exception!r}\nstderr: {res.stderr[-1500:]}\ninputs: {inputs}"
         assert res.exit_code == 2, detail
@@ -185,8 +186,16 @@ def check(args: list[str], inputs: dict[str, str], cli: Any = app) -> str:
         lines = [l for l in res.stderr.splitlines() if l.strip()]
         assert len(lines) == 1 and lines[0].startswith("error: "), detail
         assert "Traceback" not in res.output, detail
-        event(f"refused: {lines[0].split(':')[1].strip()[:40]}")
+        _event(f"refused: {lines[0].split(':')[1].strip()[:40]}")
         return "refused"
+
+
+def _event(text: str) -> None:
+    """Count an outcome in Hypothesis's statistics (only inside a Hypothesis test)."""
+    try:
+        event(text)
+    except InvalidArgument:
+        pass
 
 
 FUZZ_SETTINGS = dict(deadline=None, derandomize=True, suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large])
