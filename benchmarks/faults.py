@@ -262,7 +262,13 @@ def main(argv=None) -> int:
         out["wall_s"] = round(time.perf_counter() - t1, 1)
         record[name] = out
         print(f"{name}: {json.dumps(out, default=str)}", flush=True)
-    Path(args.out).write_text(json.dumps(record, indent=2, default=str) + "\n")
+    out_path = Path(args.out)
+    if args.only and out_path.exists():  # keep the other faults' figures of an earlier full run
+        earlier = json.loads(out_path.read_text())
+        earlier.update({k: record[k] for k in chosen})
+        earlier.setdefault("reruns", []).append({"timestamp": record["timestamp"], "faults": list(chosen)})
+        record = earlier
+    out_path.write_text(json.dumps(record, indent=2, default=str) + "\n")
     print(f"wrote {args.out}")
     return 0
 

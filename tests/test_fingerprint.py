@@ -246,3 +246,19 @@ def test_query_and_report_say_so(tmp_path):
     assert res.exit_code == 0, res.output
     assert "2 stored runs computed by other model code (2 runs of fingerprint 0123456789abcdef" in res.stderr
     assert json.loads(res.stdout) == [{"model_fingerprint": "0123456789abcdef", "n": 2}]
+
+
+def test_a_worker_with_other_model_code_refuses_the_run(tmp_path):
+    """A run whose key was made with other model code (the source changed during the sweep) is
+    not computed by this code: it becomes an error row naming both fingerprints."""
+    import dataclasses
+
+    from aidm.experiments import expand, load_spec
+    from aidm.experiments.worker import compute
+
+    spec = tmp_path / "spec.toml"
+    spec.write_text(SPEC)
+    run = dataclasses.replace(expand(load_spec(spec))[0], model_fingerprint="0123456789abcdef")
+    row, trace = compute(run)
+    assert trace is None and row["status"] == "error" and row["error"].startswith("ModelChanged: ")
+    assert "0123456789abcdef" in row["error"] and FP.model_fingerprint() in row["error"]

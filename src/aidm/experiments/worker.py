@@ -1,7 +1,10 @@
 """What a worker does with one run: simulate, measure, return the row and the trace.
 
 ``compute(run) -> (row, trace | None)`` never raises for a failing run: the exception's type
-and message go into the row (``status = "error"``). The trace comes back without the
+and message go into the row (``status = "error"``). Before simulating it checks that this
+process's model code is the code the run key was made with (``ModelChanged``: the source of
+the model changed on disk between the sweep's start and this worker's first run, e.g. a worker
+restarted after an edit); the trace's metadata records the fingerprint. The trace comes back without the
 per-step particle arrays unless the spec stores them (they are large and ``Trace.to_parquet``
 writes them only with ``particles=True``); the coordinator writes both to the store.
 
@@ -62,6 +65,20 @@ def _strip(trace: Any) -> Any:
     )
 
 
+class ModelChanged(RuntimeError):
+    """This worker's model code is not the code the run's key was made with."""
+
+
+def check_model(run: Any) -> None:
+    """Raise ``ModelChanged`` unless this process's model fingerprint is the run's."""
+    from aidm.fingerprint import model_fingerprint
+
+    mine = model_fingerprint()
+    if run.model_fingerprint and mine != run.model_fingerprint:
+        raise ModelChanged(f"this worker's model code (fingerprint {mine}) is not the code the sweep started with "
+                           f"({run.model_fingerprint}): the source changed during the sweep; rerun the command")
+
+
 def simulate(run: Any):
     """The closed-loop run of ``run`` (a separate function so tests can replace it)."""
     from aidm.sim import run as sim_run
@@ -77,7 +94,9 @@ def compute(run: Any) -> tuple[dict[str, Any], Any]:
     t0 = time.perf_counter()
     trace = None
     try:
+        check_model(run)
         trace = simulate(run)
+        trace.meta["model_fingerprint"] = run.model_fingerprint
         row.update(summarise(trace, run.scenario))
         row.update(status="ok", error=None)
     except Exception as e:  # a failing run is a result, not the end of the sweep

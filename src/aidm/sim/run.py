@@ -17,7 +17,6 @@ import numpy as np
 
 from aidm.agent.params import DriverParams
 from aidm.api import HumanDriver, RoadDescription, VehicleState
-from aidm.fingerprint import model_fingerprint
 from aidm.sim.trace import Trace
 from aidm.world.scenario import Scenario
 from aidm.world.world import World, WorldState
@@ -95,8 +94,7 @@ class ClosedLoop:
         """The steps so far; ``particles=False`` leaves out the per-step predicted particles,
         planned trajectories and belief particles (empty arrays; cheaper for measurements)."""
         sc, rec = self.scenario, self._rec
-        meta = {"scenario": sc.name, "condition": sc.condition, "seed": self.seed, "dt": sc.dt, "onset_time": sc.onset_time,
-                "model_fingerprint": model_fingerprint()}
+        meta = {"scenario": sc.name, "condition": sc.condition, "seed": self.seed, "dt": sc.dt, "onset_time": sc.onset_time}
         a = np.asarray
         return Trace(
             t=a(rec["t"]), ego=a(rec["ego"]), other=a(rec["other"]), action=a(rec["action"]),
