@@ -21,6 +21,7 @@ are identical to the uninterrupted sweep's, and what the command printed. Figure
 ``--out`` (JSON) and into docs/experiments.md.
 
     python benchmarks/faults.py [--only kill-worker ...] [--work /tmp/aidm-faults] [--out benchmarks/faults.json]
+    python benchmarks/faults.py --table            # the Markdown table of docs/experiments.md, from --out
 """
 
 from __future__ import annotations
@@ -227,12 +228,49 @@ def damaged_files(work: Path, reference: dict, complete: Path) -> dict:
             **outcome(results, reference, before)}
 
 
+def table(record: dict) -> str:
+    """The Markdown table of the figures (docs/experiments.md)."""
+    head = ("| fault | runs stored at the fault | kept | recomputed | lost | unexpected | identical to uninterrupted "
+            "| temporary / unreadable files left | what the command said |\n|---|---|---|---|---|---|---|---|---|")
+    out = [head]
+    for name in FAULTS:
+        r = record.get(name)
+        if r is None:
+            continue
+        if "skipped" in r:
+            out.append(f"| {name} | skipped: {r['skipped']} |||||||")
+            continue
+        if name == "disk-full":
+            at, said = r["full_disk"]["runs_stored_on_full_disk"], (r["full_disk"]["stderr_lines"] or [""])[-1]
+            said = f"exit {r['full_disk']['exit_code']}: `{said[:160]}`; rerun after growing the tmpfs: exit {r['rerun_exit_code']}"
+        elif name == "two-commands":
+            at, said = "—", f"second command: exit {r['second_command']['exit_code']}: `{r['second_command']['stderr_lines'][-1][:160]}`"
+        elif name == "damaged-files":
+            at, said = "16 (2 files damaged)", f"exit {r['exit_code']}: `{r['stderr_lines'][0][:160]}…`"
+        elif name == "kill-worker":
+            at, said = r["runs_stored_when_killed"], f"exit {r['exit_code']} (Dask rescheduled the lost worker's runs)"
+        else:
+            at = r["runs_stored_when_killed"]
+            said = (f"killed: {r['processes_left_after_kill']} processes left, {r['temporary_files_after_kill']} temporary "
+                    f"files; rerun: exit {r['exit_code']}")
+        kept = r["kept_from_before"] if r.get("recomputed_after") is not None else "—"
+        recomputed = r["recomputed_after"] if r.get("recomputed_after") is not None else "—"
+        ident = "yes" if r["identical_to_uninterrupted"] else f"**no** ({r['differing_runs']} runs differ)"
+        out.append(f"| {name} | {at} | {kept} | {recomputed} | {r['lost']} | {r['unexpected']} | {ident} | "
+                   f"{r['temporary_files']} / {r['unreadable_files']} | {said} |")
+    return "\n".join(out)
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--only", action="append", choices=FAULTS, help="run only these faults (repeatable)")
     ap.add_argument("--work", default="/tmp/aidm-faults")
     ap.add_argument("--out", default=str(HERE / "faults.json"))
+    ap.add_argument("--table", action="store_true", help="print the Markdown table of --out and stop")
     args = ap.parse_args(argv)
+    if args.table:
+        print(table(json.loads(Path(args.out).read_text())))
+        return 0
     work = Path(args.work)
     shutil.rmtree(work, ignore_errors=True)
     work.mkdir(parents=True)
