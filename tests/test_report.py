@@ -258,3 +258,52 @@ def test_report_renders_in_headless_chromium(built, tmp_path):
     # matplotlib's tab:blue (31, 119, 180) only occurs inside the embedded figures: they were drawn
     blue = np.all(np.abs(px * 255 - np.array([31, 119, 180])) < 12, axis=-1)
     assert blue.sum() > 500
+
+
+# --- the first screen (issue 27) --------------------------------------------------------------------
+
+
+def test_ablation_grid_panels_all_carry_the_variant_names():
+    rows = synthetic_rows(variants=("full", "no-norms", "no-epistemic"), seeds=1, sensitivity=False)
+    table = {v: S.all_metrics([r for r in rows if r["variant"] == v], rng=0, n_samples=50)
+             for v in ("full", "no-norms", "no-epistemic")}
+    fig = F.ablation_grid(table, reference=S.PAPER_FULL_MODEL)
+    panels = [ax for ax in fig.axes if ax.get_title()]
+    assert len(panels) == len(S.METRICS)
+    # panels with and without a paper value (I_a fitted slope and D_JS lateral have none)
+    assert any(k not in S.PAPER_FULL_MODEL for k in S.METRICS)
+    for ax in panels:
+        assert [t.get_text() for t in ax.get_xticklabels()] == F.order_variants(table), ax.get_title()
+    assert F.order_variants(table) == ["full", "no-norms", "no-epistemic"]
+
+
+def test_first_screen_has_verdicts_and_the_fig6_figure_before_any_table(built):
+    _, _, out = built
+    text = out.read_text(encoding="utf-8")
+    glance, table = text.index('id="glance"'), text.index('id="table"')
+    fig6 = text.index('alt="Fig. 6-style ablation grid"')
+    assert glance < fig6 < table
+    assert "<table" not in text[:glance]  # the header is a line, not a table
+    panel = text[glance:fig6]
+    # the verdict panel: judged items of validate beside their references, with all three states
+    assert "met</span>" in panel and "not enough runs (n=" in panel
+    assert "Fisher exact" in panel and "binomial 95 %" in panel and "paper 0.02" in panel
+    # the colour key sits just above the reproduction table, whose first column is sticky
+    key, repro = text.index('class="key"'), text.index('class="repro"')
+    assert table < key < repro and repro - key < 2000
+    assert ".repro td:first-child" in text and "position:sticky;left:0" in text
+    # the header names the version, the commit and the model fingerprint
+    head = text[:glance]
+    assert "aidm <b>0.1.0</b>" in head and "commit <b>" in head and "model fingerprint <b>" in head
+
+
+def test_header_commit_and_fingerprint():
+    commit = R.git_commit()
+    assert commit == "not a git checkout" or re.fullmatch(r"[0-9a-f]{12}( \+ local changes)?", commit)
+    fp = R.model_fingerprint_text()
+    try:
+        from aidm.fingerprint import model_fingerprint
+    except ImportError:
+        assert fp == "n/a"
+    else:
+        assert fp == str(model_fingerprint())

@@ -138,16 +138,24 @@ def run_sweep(
 
 
 class _Progress:
-    """A rich progress bar (or nothing, when disabled)."""
+    """A rich progress bar on a terminal; plain lines at a bounded rate when stderr (the
+    console) is not one (``aidm.experiments.progress``); nothing when disabled."""
 
     def __init__(self, total: int, name: str, enabled: bool, console: Any):
         self.enabled = enabled and total > 0
         self.failed = 0
+        self.lines = None
         if not self.enabled:
             return
         from rich.console import Console
         from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
 
+        console = console or Console(stderr=True)
+        if not console.is_terminal:  # a live bar on a file shows nothing until the end
+            from aidm.experiments.progress import LineProgress
+
+            self.lines = LineProgress(total, name, console.file)
+            return
         self.progress = Progress(
             TextColumn("[bold]{task.description}"),
             BarColumn(),
@@ -157,23 +165,29 @@ class _Progress:
             TextColumn("elapsed ·"),
             TimeRemainingColumn(),
             TextColumn("left"),
-            console=console or Console(stderr=True),
+            console=console,
             speed_estimate_period=600.0,
         )
         self.task = self.progress.add_task(name, total=total, failed=0)
 
     def __enter__(self) -> "_Progress":
-        if self.enabled:
+        if self.lines is not None:
+            self.lines.__enter__()
+        elif self.enabled:
             self.progress.start()
         return self
 
     def __exit__(self, *exc) -> None:
-        if self.enabled:
+        if self.lines is not None:
+            self.lines.__exit__(*exc)
+        elif self.enabled:
             self.progress.stop()
 
     def advance(self, failed: bool) -> None:
         self.failed += bool(failed)
-        if self.enabled:
+        if self.lines is not None:
+            self.lines.advance(failed)
+        elif self.enabled:
             self.progress.update(self.task, advance=1, failed=self.failed)
 
 

@@ -84,6 +84,13 @@ FIG6_PAPER = {k: m for k, (m, _sd) in statistics.PAPER_FULL_MODEL.items()}
 """The paper's Fig. 6 full-model values (shown as the reference)."""
 BENIGN_SPEED_TOLERANCE = 1.0
 """m/s: the benign control keeps its speed within this of the initial speed."""
+MIN_RUNS = {"per-run": 1, "median": 3, "share": 8, "statistic": 6}
+"""Fewest runs (per condition or group) an item needs before the report calls it met or missed
+(our choice; ``Verdict.enough_runs``): a property of every run needs one; a median three; a
+share or distribution compared with a reference (TVD, binomial, Fisher) eight, below which one
+run moves the share by more than the tolerances; a Fig. 6 statistic six (the fewest of the
+``quick`` spec's full-model lateral-incursion runs). ``aidm validate`` itself judges every item
+whatever its count (its seeds are the user's choice)."""
 
 
 class ValidationError(ValueError):
@@ -101,10 +108,19 @@ class Verdict:
     tolerance: str
     passed: bool | None
     detail: dict[str, Any] = field(default_factory=dict)
+    n: int | None = None
+    """Runs the item rests on (the smallest group of its comparison); None where not counted."""
+    min_runs: int | None = None
+    """Fewest runs for the item to be judged on a small run set (``MIN_RUNS``); None: any."""
 
     @property
     def verdict(self) -> str:
         return "info" if self.passed is None else ("met" if self.passed else "MISSED")
+
+    @property
+    def enough_runs(self) -> bool:
+        """Whether ``n`` reaches ``min_runs`` (True where either is unknown)."""
+        return self.n is None or self.min_runs is None or self.n >= self.min_runs
 
     def as_dict(self) -> dict[str, Any]:
         d = asdict(self)
@@ -316,13 +332,14 @@ def total_variation(p: dict[str, float], q: dict[str, float]) -> float:
 
 def _front_to_rear(stored: list[_Stored]) -> list[Verdict]:
     targets = _targets()
-    out, counts, n_cond = [], {"perception": 0, "replan": 0, "outcome": 0}, 0
+    out, counts, n_cond, fewest = [], {"perception": 0, "replan": 0, "outcome": 0}, 0, None
     for gap in GAPS:
         for speed in SPEEDS:
             runs = [s.row for s in stored if s.row["scenario"] == "front-to-rear" and s.row["speed"] == speed and s.row["gap"] == gap]
             if not runs:
                 continue
             n_cond += 1
+            fewest = len(runs) if fewest is None else min(fewest, len(runs))
             tg = targets[(speed, gap)]
             exact = all(r.get("perception_delay") is not None and r.get("detection_prediction") is not None
                         and abs(r["perception_delay"] - r["detection_prediction"]) < 1e-6 for r in runs)
@@ -351,16 +368,20 @@ def _front_to_rear(stored: list[_Stored]) -> list[Verdict]:
         inside = float(np.mean((d >= RT_FIT_WINDOW[0] - 1e-9) & (d <= RT_FIT_WINDOW[1] + 1e-9)))
         out.insert(0, Verdict("front-to-rear", "brake_rt_fit - brake_onset in [-0.1, +0.45] s (brake-only and brake-and-steer runs)",
                               f"{inside:.1%} of {len(d)} (median {np.median(d):+.2f} s, range {d.min():+.2f}..{d.max():+.2f})",
-                              "deposit: fitted RT 0-0.4 s after its brake onset", f">= {RT_FIT_SHARE:.0%}", inside >= RT_FIT_SHARE))
+                              "deposit: fitted RT 0-0.4 s after its brake onset", f">= {RT_FIT_SHARE:.0%}", inside >= RT_FIT_SHARE,
+                              n=len(d), min_runs=MIN_RUNS["per-run"]))
     if n_cond:
         out.insert(0, Verdict("front-to-rear", "perception delay = threshold prediction in every run", f"{counts['perception']}/{n_cond}",
-                              "28/28", "all", counts["perception"] >= COUNTS_NEEDED["perception"] * n_cond / 28))
+                              "28/28", "all", counts["perception"] >= COUNTS_NEEDED["perception"] * n_cond / 28,
+                              n=fewest, min_runs=MIN_RUNS["per-run"]))
         out.insert(1, Verdict("front-to-rear", "median first re-plan after onset = deposit's", f"{counts['replan']}/{n_cond}",
                               "deposit (aidm/data/targets)", f">= {COUNTS_NEEDED['replan']}/28",
-                              counts["replan"] >= math.ceil(COUNTS_NEEDED["replan"] * n_cond / 28)))
+                              counts["replan"] >= math.ceil(COUNTS_NEEDED["replan"] * n_cond / 28),
+                              n=fewest, min_runs=MIN_RUNS["median"]))
         out.insert(2, Verdict("front-to-rear", f"outcome-class TVD <= {TVD_BOUND}", f"{counts['outcome']}/{n_cond}",
                               "deposit shares", f">= {COUNTS_NEEDED['outcome']}/28",
-                              counts["outcome"] >= math.ceil(COUNTS_NEEDED["outcome"] * n_cond / 28)))
+                              counts["outcome"] >= math.ceil(COUNTS_NEEDED["outcome"] * n_cond / 28),
+                              n=fewest, min_runs=MIN_RUNS["share"]))
     return out
 
 
@@ -399,7 +420,7 @@ def _lateral(stored: list[_Stored]) -> list[Verdict]:
                                f"{p:.3f}", f"binomial 95 %: {lo}-{hi} of {n}", lo <= k <= hi,
                                {"passed_left": others["passed_left"], "passed_right": others["passed_right"],
                                 "brake_rt_median": _med(r.get("brake_rt") for r in rows),
-                                "steer_rt_median": _med(r.get("steer_rt") for r in rows)}))
+                                "steer_rt_median": _med(r.get("steer_rt") for r in rows)}, n=n, min_runs=MIN_RUNS["share"]))
     return out
 
 
@@ -416,24 +437,30 @@ def _intersection(stored: list[_Stored]) -> list[Verdict]:
     pct = human.rt_percentiles("intersection")
     out = []
     med = {}
+    sizes = {v: sum(r["scenario_variant"] == v for r in rows) for v in ("rs", "rns")}
     for v in ("rs", "rns"):
         rs = [r for r in rows if r["scenario_variant"] == v]
+        if not rs:  # a run set with one of the two variants only (the report's)
+            continue
         h = outcomes[v]
         k, n = sum(r.get("outcome") == "collision" for r in rs), len(rs)
         hk, hn = int(h.counts["collision"]), int(h.n)
         p = float(fisher_exact([[k, n - k], [hk, hn - hk]])[1])
         out.append(Verdict("intersection", f"{v.upper()}: collision share (n={n})", f"{k / n:.2f} ({k}/{n})",
-                           f"humans {hk / hn:.2f} ({hk}/{hn})", "Fisher exact p >= 0.05", p >= 0.05, {"p_value": p}))
+                           f"humans {hk / hn:.2f} ({hk}/{hn})", "Fisher exact p >= 0.05", p >= 0.05, {"p_value": p}, n=n, min_runs=MIN_RUNS["share"]))
         for resp in ("brake", "steer"):
             m = _med(r.get(f"{resp}_rt") for r in rs)
             med[(v, resp)] = m
             hm = pct[(v, resp)].median
             out.append(Verdict("intersection", f"{v.upper()}: median {resp} RT", _fmt(m, 2, " s"), f"humans {hm:.2f} s",
-                               f"±{RT_MEDIAN_TOLERANCE} s", m is not None and abs(m - hm) <= RT_MEDIAN_TOLERANCE + 1e-9))
+                               f"±{RT_MEDIAN_TOLERANCE} s", m is not None and abs(m - hm) <= RT_MEDIAN_TOLERANCE + 1e-9,
+                               n=n, min_runs=MIN_RUNS["median"]))
     for resp in ("brake", "steer"):
+        if not all(sizes.values()):
+            break
         a, b = med[("rns", resp)], med[("rs", resp)]
         out.append(Verdict("intersection", f"RNS {resp} RT below RS", f"{_fmt(a)} vs {_fmt(b)} s", "humans: RNS faster", "",
-                           a is not None and b is not None and a < b))
+                           a is not None and b is not None and a < b, n=min(sizes.values()), min_runs=MIN_RUNS["median"]))
     return out
 
 
@@ -469,15 +496,45 @@ def _statistics(stored: list[_Stored], seed: int = 0) -> list[Verdict]:
     rows = [s.row for s in stored if s.row["variant"] == "full" and s.row["scenario"] in ("front-to-rear", "lateral-incursion", "intersection")]
     if not rows:
         return []
-    res = statistics.all_metrics(rows, rng=seed)
+    return statistics_verdicts(statistics.all_metrics(rows, rng=seed))
+
+
+def statistics_verdicts(metrics: dict[str, "statistics.MetricResult"]) -> list[Verdict]:
+    """The ``statistics`` items of already computed full-model metrics (``all_metrics``): each
+    of ``FIG6_BOUNDS`` against its bound, beside the paper's value."""
     out = []
     for key, bound in FIG6_BOUNDS.items():
-        m = res.get(key)
+        m = metrics.get(key)
         if m is None:
             continue
         ours = "n/a" if m.mean is None else f"{m.mean:.3f} ± {m.sd:.3f}"
         out.append(Verdict("statistics", f"{m.label} (full model, n={m.n})", ours, f"paper {FIG6_PAPER[key]}", f"<= {bound}",
-                           None if m.mean is None else m.mean <= bound, {"reason": m.reason}))
+                           None if m.mean is None else m.mean <= bound, {"reason": m.reason}, n=m.n,
+                           min_runs=MIN_RUNS["statistic"]))
+    return out
+
+
+class _Row:
+    """A summary row where the builders expect a stored run (they read ``.row`` only)."""
+
+    def __init__(self, row: dict[str, Any]):
+        self.row = row
+
+
+def row_verdicts(rows: Iterable[dict[str, Any]], metrics: dict[str, "statistics.MetricResult"] | None = None) -> list[Verdict]:
+    """The items that summary rows alone can judge (no traces: not ``evidence`` or ``benign``):
+    ``front-to-rear`` (its aggregate items, not the per-condition information rows),
+    ``lateral-incursion``, ``intersection`` and, given the full model's ``metrics``,
+    ``statistics``. ``rows``: finished (status ok) summary rows of any variants; the items use
+    those of ``full`` (and ``policies-x10`` for the lateral incursion), as ``aidm validate``
+    does. Each verdict carries ``n`` and ``min_runs`` (``enough_runs``)."""
+    wrapped = [_Row(r) for r in rows if (r.get("status") or "ok") == "ok" and r.get("variant") in ("full", "policies-x10")]
+    full = [w for w in wrapped if w.row.get("variant") == "full"]
+    out = [v for v in _front_to_rear(full) if v.passed is not None]
+    out += _lateral(wrapped)
+    out += _intersection(full)
+    if metrics is not None:
+        out += statistics_verdicts(metrics)
     return out
 
 

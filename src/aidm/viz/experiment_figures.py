@@ -357,10 +357,12 @@ def ablation_grid(table: Mapping[str, Mapping[str, MetricResult]], metrics: Sequ
             ax.errorbar([i + 0.25], [ref[0]], yerr=None if ref[1] is None else [ref[1]], fmt="D", color="tab:red", ms=5,
                         capsize=3, label="paper (full)")
             ax.legend(fontsize=6, loc="best")
+        if variants:  # every panel names its variants, with or without a paper value (not matplotlib's 0..n-1)
             ax.set_xticks(range(len(variants)), variants, rotation=60, ha="right", fontsize=7)
             ax.set_xlim(-0.5, len(variants) - 0.5)
         label, unit = METRICS.get(m, (m, ""))
         ax.set_title(f"{label} [{unit}]", fontsize=8)
+        ax.set_ylabel(unit, fontsize=7)
     fig.suptitle("Ablations: mean ± SD (posterior for I, bootstrap for D_JS and W)", fontsize=10)
     return fig
 

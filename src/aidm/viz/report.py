@@ -6,9 +6,17 @@ module is importable, else pyarrow) and writes ``out`` atomically (temporary fil
 folder, then rename). The page needs nothing else: figures are embedded as base64 PNG, the
 style is inline, there are no scripts and no links to other resources.
 
-Contents:
+Contents, in this order (the first screen answers "how well does this reproduce the paper?"):
 
-- the reproduction table: for every fit metric of the paper (``statistics.METRICS``) and a set
+- the header: the package version, the git commit of the checkout the report was built from
+  (``git describe``-style, with "+ local changes" for a dirty tree; "not a git checkout" for an
+  installed package), the model fingerprint (``aidm.fingerprint.model_fingerprint``, "n/a"
+  where the package has none), the runs, specs and versions of the store;
+- "At a glance": the verdict panel (``aidm.experiments.validate.row_verdicts``: the
+  ``aidm validate`` items that summary rows can judge, each met / missed / not enough runs,
+  ours beside the reference) next to the Fig. 6-style ablation figure of the fit statistics;
+- the reproduction table (its first column, the measure, stays in view while the variants
+  scroll sideways; the colour key is right above it): for every fit metric of the paper (``statistics.METRICS``) and a set
   of descriptive measures (outcome shares, median response times), per variant our value
   +- SD (posterior SD for I, bootstrap SD otherwise), the human reference, and the
   replication target (the deposit tables shipped in ``aidm/data/targets``; the paper's
@@ -35,10 +43,12 @@ from __future__ import annotations
 
 import base64
 import datetime as _dt
+import functools
 import html
 import json
 import math
 import os
+import subprocess
 import tempfile
 import zlib
 from collections import Counter, defaultdict
@@ -56,6 +66,7 @@ from aidm.analysis import statistics as S
 from aidm.analysis.source_data import deposit_targets
 from aidm.experiments.gsa import is_design_label
 from aidm.experiments.gsa import report_section as gsa_report_section
+from aidm.experiments.validate import row_verdicts
 from aidm.viz import experiment_figures as F
 
 DEFAULT_PARAM_SET = "default"
@@ -282,6 +293,20 @@ tr.section td{background:#e8eef7;font-weight:bold}
 .sig{background:#ffe9b3}
 .na{color:#888;font-style:italic}
 .scroll{overflow-x:auto}
+.repro td:first-child,.repro th:first-child{position:sticky;left:0;background:#fff;z-index:2;min-width:14em;max-width:22em}
+.repro th:first-child{background:#f0f0f0;z-index:3}
+.repro tr.section td{position:static}
+.repro tr.section td:first-child{background:#e8eef7}
+.glance{display:flex;flex-wrap:wrap;gap:1em;align-items:flex-start}
+.glance .verdicts{flex:0 1 560px;min-width:420px}
+.glance .fig6{flex:1 1 620px;min-width:480px}
+.glance .fig6 figure{display:block;margin:0}
+.met{background:#d9f2d9}.missed{background:#f8d4d4}.thin{background:#eeeeee;color:#555}
+.verdicts table{font-size:11.5px;width:100%}
+.key{font-size:12px;margin:.3em 0;padding:.3em .5em;border:1px solid #ddd;background:#fafafa;display:inline-block}
+.key span{padding:0 .4em;margin-right:.6em;border:1px solid #ccc}
+.hdr{font-size:12px;color:#333;margin:.2em 0 .6em}
+.hdr b{color:#000}
 figure{display:inline-block;margin:.5em;vertical-align:top}
 figure img{max-width:100%;border:1px solid #ddd}
 figcaption{font-size:12px;color:#555;max-width:800px}
@@ -310,7 +335,9 @@ def build_report(results_dir: str | os.PathLike, out: str | os.PathLike, *, n_sa
                         for p, rs in sorted(sets.items())} for v, sets in sens_rows.items()}
 
     parts = [f"<h1>{_e(title)}</h1>", _header(results_dir, rows)]
-    parts.append("<h2>Reproduction table</h2>")
+    parts.append('<h2 id="glance">At a glance: the paper\'s results against these runs</h2>')
+    parts.append(_glance(default_rows, variants, metrics))
+    parts.append('<h2 id="table">Reproduction table</h2>')
     parts.append(_reproduction_table(default_rows, variants, metrics, seed, n_samples))
     parts.append("<h2>Figures</h2>")
     parts.append(_figures(default_rows, variants, metrics, sens_metrics))
@@ -355,19 +382,96 @@ def _write_atomic(out: Path, text: str) -> Path:
     return out
 
 
+@functools.lru_cache(maxsize=1)
+def git_commit() -> str:
+    """The commit of the git checkout the running package was imported from: the short hash,
+    with " + local changes" where tracked files differ from it; "not a git checkout" for an
+    installed package (or without git)."""
+    where = Path(aidm.__file__).resolve().parent
+
+    def git(*args: str) -> str:
+        return subprocess.run(["git", "-C", str(where), *args], capture_output=True, text=True, timeout=10,
+                              check=True).stdout.strip()
+
+    try:
+        if Path(git("rev-parse", "--show-toplevel")).resolve() not in where.parents:
+            return "not a git checkout"
+        commit = git("rev-parse", "--short=12", "HEAD")
+        dirty = git("status", "--porcelain", "--untracked-files=no")
+    except (OSError, subprocess.SubprocessError):
+        return "not a git checkout"
+    return commit + (" + local changes" if dirty else "")
+
+
+def model_fingerprint_text() -> str:
+    """The model fingerprint (``aidm.fingerprint.model_fingerprint``), or "n/a" where this
+    version of the package has none."""
+    try:
+        from aidm.fingerprint import model_fingerprint
+    except ImportError:
+        return "n/a"
+    try:
+        return str(model_fingerprint())
+    except Exception as e:  # a report without it is still a report; say why  # noqa: BLE001
+        return f"n/a ({type(e).__name__})"
+
+
 def _header(results_dir: Path, rows: list[dict]) -> str:
     status = Counter(r.get("status") or "ok" for r in rows)
     versions = sorted({str(r.get("version")) for r in rows if r.get("version") is not None})
     specs = sorted({str(r.get("spec")) for r in rows if r.get("spec") is not None})
     now = _dt.datetime.now(_dt.timezone.utc).strftime("%Y-%m-%d %H:%M UTC")
+    n_failed = sum(v for k, v in status.items() if k != "ok")
+    # one compact line: the first screen is for the verdicts and the figure, not for metadata
     items = [
-        ("results", _e(results_dir.resolve())),
-        ("runs", f"{len(rows)} ({status.get('ok', 0)} ok, {sum(v for k, v in status.items() if k != 'ok')} failed)"),
+        ("aidm", _e(aidm.__version__)),
+        ("commit", _e(git_commit())),
+        ("model fingerprint", _e(model_fingerprint_text())),
+        ("built", now),
+        ("runs", f"{len(rows)} ({status.get('ok', 0)} ok, {n_failed} failed)"),
         ("specification(s)", _e(", ".join(specs) or "—")),
         ("package version(s) of the runs", _e(", ".join(versions) or "—")),
-        ("report built by", f"aidm {_e(aidm.__version__)}, {now}"),
+        ("results", _e(results_dir.resolve())),
     ]
-    return "<table>" + "".join(f"<tr><th>{k}</th><td>{v}</td></tr>" for k, v in items) + "</table>"
+    return '<p class="hdr">' + " · ".join(f"{k} <b>{v}</b>" for k, v in items) + "</p>"
+
+
+VERDICT_CLASSES = {"met": ("met", "met"), "MISSED": ("missed", "missed"), "thin": ("thin", "not enough runs")}
+
+
+def _glance(default_rows, variants, metrics) -> str:
+    """The first screen: the verdict panel beside the Fig. 6-style figure."""
+    if not variants:
+        return '<p class="na">No runs with the default parameter set.</p>'
+    rows = [r for v in ("full", "policies-x10") for r in default_rows.get(v, [])]
+    verdicts = row_verdicts(rows, metrics.get(BASE_VARIANT))
+    body = []
+    for v in verdicts:
+        state = v.verdict if v.enough_runs else "thin"
+        cls, word = VERDICT_CLASSES.get(state, ("", v.verdict))
+        if state == "thin":
+            word += f" (n={v.n}, needs {v.min_runs})"
+        body.append([_e(v.section), _e(v.item), _e(v.ours), _e(v.reference), _e(v.tolerance), f'<span class="{cls}">{_e(word)}</span>'])
+    counts = Counter("thin" if not v.enough_runs else v.verdict for v in verdicts)
+    if verdicts:
+        summary = (f'<p><b>{counts.get("met", 0)} met, {counts.get("MISSED", 0)} missed, {counts.get("thin", 0)} not enough runs</b> '
+                   f'of the {len(verdicts)} <code>aidm validate</code> items these runs can judge (full model; '
+                   '<code>policies-x10</code> for its lateral-incursion items).</p>')
+        panel = summary + _table(["section", "item", "ours", "reference", "tolerance", "verdict"], body)
+    else:
+        panel = '<p class="na">No full-model runs of the paper\'s scenarios: nothing to judge.</p>'
+    panel += ('<p class="small">The per-step evidence and the benign control need the traces: <code>aidm validate '
+              '--results DIR</code> judges them. "Not enough runs": fewer runs than the item needs to be judged '
+              '(a median 3, a share 8, a Fig. 6 statistic 6; <code>aidm.experiments.validate.MIN_RUNS</code>).</p>')
+    fig = _img(F.ablation_grid(metrics, reference=S.PAPER_FULL_MODEL), "Fig. 6-style ablation grid",
+               "Fig. 6 style: every variant (x axis) × every fit metric, mean ± SD (posterior for I, bootstrap for D_JS and "
+               "W); lower is better; red diamond: the paper's full-model value (Fig. 6); dotted: our full model.")
+    return f'<div class="glance"><div class="verdicts">{panel}</div><div class="fig6">{fig}</div></div>'
+
+
+COLOUR_KEY = ('<div class="key"><span class="sig">highlighted</span>differs from <b>full</b> with |SNR| &gt; 3 '
+              '<span class="na">grey italics</span>not computable (the reason is given) · SNR = difference / '
+              '√(SD₁² + SD₂²) · the first column stays in view while the table scrolls sideways</div>')
 
 
 def _reproduction_table(default_rows, variants, metrics, seed, n_samples) -> str:
@@ -404,7 +508,7 @@ def _reproduction_table(default_rows, variants, metrics, seed, n_samples) -> str
             f'{n_samples} samples; D_JS, W: bootstrap mean ± SD over {n_samples} resamples; shares and medians: the '
             'estimate ± bootstrap SD. A highlighted cell differs from the full model with |SNR| &gt; 3 '
             '(SNR = difference / √(SD₁² + SD₂²), §7.5). n: runs (or responses) used.</p>')
-    return f'<div class="scroll"><table><thead><tr>{head}</tr></thead><tbody>{body}</tbody></table></div>{note}'
+    return f'{COLOUR_KEY}<div class="scroll"><table class="repro"><thead><tr>{head}</tr></thead><tbody>{body}</tbody></table></div>{note}'
 
 
 def _figures(default_rows, variants, metrics, sens_metrics) -> str:
@@ -418,9 +522,7 @@ def _figures(default_rows, variants, metrics, sens_metrics) -> str:
         hook = K.resolve(kind.figures)
         if hook is not None and S.ok_rows(rows, kind.name):
             out.extend(_img(fig, alt, caption) for fig, alt, caption in hook(rows, m, v))
-    out.append(_img(F.ablation_grid(metrics, reference=S.PAPER_FULL_MODEL), "Fig. 6-style ablation grid",
-                    "Fig. 6 style: every variant × every fit metric, mean ± SD (posterior for I, bootstrap for D_JS and W); "
-                    "red diamond: the paper's full-model value (Fig. 6)."))
+    out.append('<p class="small">The Fig. 6-style ablation grid is at the top ("At a glance").</p>')
     for var, table in sens_metrics.items():
         out.extend(_sensitivity_figures(var, table, metrics.get(var), default_rows.get(var, [])))
     return "".join(out)
