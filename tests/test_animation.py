@@ -234,11 +234,36 @@ def test_cli_animate_rejects_bad_input(tmp_path, args, field):
     assert sorted(p.name for p in tmp_path.iterdir()) == ["run.parquet"]
 
 
-def test_cli_animate_rejects_traces_without_particles_and_unknown_targets(tmp_path):
-    plain = _trace().to_parquet(tmp_path / "plain.parquet")
-    for target, needle in ((str(plain), "--particles"), (str(tmp_path / "missing.parquet"), "no such file"),
-                           ("no-such-scenario", "unknown scenario or file")):
+def test_cli_animate_rejects_missing_files_and_unknown_targets(tmp_path):
+    for target, needle in ((str(tmp_path / "missing.parquet"), "no such file"), ("no-such-scenario", "unknown scenario or file")):
         result = runner.invoke(app, ["animate", target])
         assert result.exit_code == 2, result.output
         assert result.stderr.startswith("error: target: ") and needle in result.stderr, result.stderr
-    assert sorted(p.name for p in tmp_path.iterdir()) == ["plain.parquet"]
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_plan_without_particles_round_trips_and_says_what_is_missing(tmp_path):
+    tr = _trace()
+    back = A.load_trace(tr.to_parquet(tmp_path / "plan.parquet", plan=True))  # what aidm simulate writes
+    assert A.has_plan(back) and not A.has_particles(back) and back.belief_particles is None
+    np.testing.assert_array_equal(back.planned_ego, tr.planned_ego)
+    assert A.missing_note(back) == "predicted particles not stored in this trace (aidm simulate ... --particles stores them)"
+    bare = A.load_trace(tr.to_parquet(tmp_path / "bare.parquet"))  # a sweep's stored trace
+    assert not A.has_plan(bare) and A.missing_note(bare).startswith("predicted particles and planned trajectory not stored")
+    assert A.missing_note(A.load_trace(tr.to_parquet(tmp_path / "full.parquet", particles=True))) == ""
+    scene = A._Scene(back, F.road_of(back), 1.0, "title", 40, F.VEHICLE_LENGTH, F.VEHICLE_WIDTH)
+    assert A.missing_note(back) in [t.get_text() for t in scene.top.texts]  # the note is in the video
+    labels = scene.top.get_legend_handles_labels()[1]
+    assert "planned ego trajectory" in labels and not any("predicted" in x for x in labels)
+    first, later = scene.frame(0), scene.frame(T - 1)
+    assert first.shape == later.shape and np.any(first != later)
+
+
+@pytest.mark.parametrize("kw", [{"plan": True}, {}])
+def test_cli_animates_a_trace_without_particles(tmp_path, kw):
+    trace_file = _trace().to_parquet(tmp_path / "run.parquet", **kw)
+    out = tmp_path / "run.gif"
+    result = runner.invoke(app, ["animate", str(trace_file), "--gif", "--out", str(out), "--dpi", "30"])
+    assert result.exit_code == 0, result.output
+    assert "note: predicted particles" in result.stderr and "not stored in this trace" in result.stderr
+    assert A.count_frames(out) == T

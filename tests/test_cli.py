@@ -296,3 +296,25 @@ def test_plot_run_snapshot_defaults_to_first_replan_after_onset(tmp_path):
     assert [p.name for p in path.parent.iterdir()] == ["run.png"]
     with pytest.raises(ValueError, match="step"):
         plot_run(tr, tmp_path / "bad.png", step=99)
+
+
+@pytest.mark.timeout(900)
+def test_simulate_then_animate_its_trace_writes_a_video(tmp_path):
+    """The README's first run, then ``aidm animate`` on the trace it wrote (no --particles):
+    vehicles, plan and evidence, with a note that the particles are not stored (issue 27).
+    ``--steps``/``--config`` keep it small; the options are the README's."""
+    from aidm.viz.animation import count_frames, has_plan, has_particles, load_trace
+
+    out = tmp_path / "out"
+    argv = ["simulate", "front-to-rear", "--speed", "15", "--gap", "1.5", "--seed", "0", "--steps", "4",
+            "--config", _write(tmp_path, TINY_TOML), "--out", str(out)]
+    result = runner.invoke(app, argv)
+    assert result.exit_code == 0, result.output
+    (trace_file,) = out.glob("*.parquet")
+    trace = load_trace(trace_file)
+    assert has_plan(trace) and not has_particles(trace)
+    video = tmp_path / "run.gif"
+    result = runner.invoke(app, ["animate", str(trace_file), "--gif", "--out", str(video), "--dpi", "30"])
+    assert result.exit_code == 0, result.output
+    assert "note: predicted particles not stored" in result.stderr
+    assert count_frames(video) == 4

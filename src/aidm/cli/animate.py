@@ -1,6 +1,8 @@
-"""``aidm animate``: a video of one run, from a trace Parquet file written with
-``--particles`` or from the scenario options (simulate, then animate), as an MP4
-(imageio-ffmpeg) or a GIF.
+"""``aidm animate``: a video of one run, from a trace Parquet file (``aidm simulate``'s, with
+or without ``--particles``, or a sweep's) or from the scenario options (simulate, then
+animate), as an MP4 (imageio-ffmpeg) or a GIF. A trace animates with what it holds: vehicles
+and evidence always, the plan and the predicted particles where stored (a note in the video
+and on stderr says what is missing).
 """
 
 from __future__ import annotations
@@ -23,7 +25,7 @@ VIDEO_SUFFIXES = (".mp4", ".gif")
 
 
 def animate_command(
-    target: str = typer.Argument(..., help="a trace .parquet written with --particles, or a scenario to simulate first: front-to-rear, lateral-incursion, intersection, benign, a scenario .toml file"),
+    target: str = typer.Argument(..., help="a trace .parquet (aidm simulate's; with --particles it also shows the predicted particles), or a scenario to simulate first: front-to-rear, lateral-incursion, intersection, benign, a scenario .toml file"),
     variant: Optional[str] = typer.Option(None, help="scenario variant (lateral-incursion: steep/medium/shallow, intersection: rs/rns); for front-to-rear the driver variant, as in simulate front-to-rear"),
     speed: Optional[float] = typer.Option(None, help="intersection: ego speed (15.5); front-to-rear: v0 (15), m/s"),
     gap: Optional[float] = typer.Option(None, help="front-to-rear: time gap (1.5), s"),
@@ -127,7 +129,7 @@ def _rt(value: float | None) -> str:
 
 
 def _read_particle_trace(path: Path):
-    from aidm.viz.animation import has_particles, load_trace
+    from aidm.viz.animation import has_particles, load_trace, missing_note
 
     if not path.is_file():
         raise InputError("target", f"{path}: no such file")
@@ -135,11 +137,10 @@ def _read_particle_trace(path: Path):
         trace = load_trace(path)
     except ValueError as e:
         raise InputError("target", one_line(str(e))) from None
-    if not has_particles(trace):
-        raise InputError("target", f"{path} holds no predicted particles; write it with aidm simulate ... --particles, "
-                         "or give the scenario options (aidm animate lateral-incursion --variant medium ...)")
     if len(trace.t) == 0:
         raise InputError("target", f"{path} holds no steps")
+    if not has_particles(trace):  # animated all the same: vehicles, plan, evidence; the video says what is missing
+        typer.echo(f"note: {missing_note(trace)}; the video shows the vehicles, the evidence and what else it holds", err=True)
     return trace
 
 

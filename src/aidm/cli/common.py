@@ -33,7 +33,7 @@ SPEC_SET_HELP = ("override one driver parameter in every run, section.field=valu
 ABLATION_HELP = f"driver ablation variant: {', '.join(VARIANTS)} or one defined in --config (default: full)"
 SEED_HELP = "repetition number; the run's seed is derived from (scenario, condition, ablation variant, repetition)"
 STEPS_HELP = "number of 0.2 s steps to simulate (default: the scenario's duration)"
-PARTICLES_HELP = "also store the predicted OV particles and planned ego trajectory per step in the Parquet file (aidm animate reads them)"
+PARTICLES_HELP = "also store the predicted OV particles (and the belief particles) per step in the Parquet file, for aidm animate (the planned ego trajectory is always stored)"
 
 
 # ----------------------------------------------------------------------------- errors

@@ -291,7 +291,7 @@ def simulate_and_write(setup: ScenarioSetup, repetition: int, out: Path, particl
     }
     run_title = title(setup, repetition, seed_value)
     write_outputs(out, name, {
-        ".parquet": lambda p: trace.to_parquet(p, particles=particles),
+        ".parquet": lambda p: trace.to_parquet(p, particles=particles, plan=True),
         ".png": lambda p: plot_run(trace, p, road=sc.road, log10_rate=setup.params.accumulator.log10_rate,
                                    evidence_threshold=setup.params.accumulator.threshold, title=run_title),
         ".json": lambda p: p.write_text(json.dumps(json_safe(record), indent=2)),

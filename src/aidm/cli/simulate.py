@@ -64,7 +64,7 @@ def simulate_front_to_rear(
     set_: Optional[list[str]] = typer.Option(None, "--set", help=SET_HELP),
     out: Path = typer.Option(Path("results/simulate"), help="output folder"),
     steps: int = typer.Option(60, min=1, help="number of 0.2 s steps to simulate (60 = the paper's 12 s)"),
-    particles: bool = typer.Option(False, "--particles", help="also store the predicted OV particles and planned ego trajectory per step in the Parquet file"),
+    particles: bool = typer.Option(False, "--particles", help=PARTICLES_HELP),
 ) -> None:
     """Lead vehicle braking at -6 m/s² (docs/scenarios.md); writes <out>/<name>.parquet, .png, .json."""
     from aidm.analysis.front_to_rear import step_timing, summary
@@ -107,7 +107,7 @@ def simulate_front_to_rear(
     out.mkdir(parents=True, exist_ok=True)
     staging = Path(tempfile.mkdtemp(dir=out, prefix=".tmp-"))
     try:
-        trace.to_parquet(staging / f"{name}.parquet", particles=particles)
+        trace.to_parquet(staging / f"{name}.parquet", particles=particles, plan=True)
         title = f"{scenario.name} · v0 {speed:g} m/s, gap {gap:g} s · {preset}/{variant} · repetition {seed} (seed {run_seed_value})"
         plot_run(trace, staging / f"{name}.png", road=scenario.road, log10_rate=params.accumulator.log10_rate,
                  evidence_threshold=params.accumulator.threshold, title=title)

@@ -77,20 +77,30 @@ class Trace:
             cols[f"belief_sd_{n}"] = self.belief_sd[:, i]
         return cols
 
-    def to_parquet(self, path: str | os.PathLike, particles: bool = False) -> Path:
-        """Write atomically (temporary file in the same folder, then rename)."""
+    def to_parquet(self, path: str | os.PathLike, particles: bool = False, plan: bool = False) -> Path:
+        """Write atomically (temporary file in the same folder, then rename).
+
+        ``particles``: also the predicted OV particles (T, H, N, 2), the planned ego
+        trajectories (T, H, 5) and the belief particles where held (metadata
+        ``aidm.particle_shape`` = [H, N, 2]); large (N x H points per step). ``plan``: the
+        planned ego trajectories alone (metadata ``aidm.plan_shape`` = [H, 5]; 5 H numbers per
+        step), enough for ``aidm animate`` to draw the plan. Without either the file holds the
+        columns of ``columns()`` only (what a sweep stores)."""
         cols = self.columns()
         table = pa.table({k: pa.array(np.asarray(v)) for k, v in cols.items()})
         if particles:
             flat = self.predicted_ov_xy.reshape(len(self.t), -1)
             table = table.append_column("predicted_ov_xy", pa.array(list(flat), type=pa.list_(pa.float64())))
+        if particles or plan:
             table = table.append_column("planned_ego", pa.array(list(self.planned_ego.reshape(len(self.t), -1)), type=pa.list_(pa.float64())))
-            if self.belief_particles is not None:
-                table = table.append_column("belief_particles", pa.array(list(self.belief_particles.reshape(len(self.t), -1)), type=pa.list_(pa.float64())))
+        if particles and self.belief_particles is not None:
+            table = table.append_column("belief_particles", pa.array(list(self.belief_particles.reshape(len(self.t), -1)), type=pa.list_(pa.float64())))
         units = {k: _unit_of(k) for k in table.column_names}
         md = {b"aidm.units": json.dumps(units).encode(), b"aidm.meta": json.dumps(self.meta, default=str).encode()}
         if particles:
             md[b"aidm.particle_shape"] = json.dumps(list(self.predicted_ov_xy.shape[1:])).encode()
+        if particles or plan:
+            md[b"aidm.plan_shape"] = json.dumps(list(self.planned_ego.shape[1:])).encode()
         table = table.replace_schema_metadata(md)
         path = Path(path)
         path.parent.mkdir(parents=True, exist_ok=True)

@@ -4,9 +4,11 @@ Each frame is one simulation step k (``fps = 5`` plays a 0.2 s-step run in real 
 
 - top row: the top-down view (the scenario's road with its stop lines and junction regions,
   ``aidm.viz.figures.draw_road``; both vehicles as boxes with their headings and their paths so
-  far; the other vehicle's predicted particle trajectories and, where the trace has them, the
-  driver's belief particles of its position; the driver's planned trajectory), and beside it
-  the evidence bar, filled to E_k, with the re-plan threshold marked (green on a re-plan step);
+  far; where the trace has them, the other vehicle's predicted particle trajectories, the
+  driver's belief particles of its position and the driver's planned trajectory), and beside
+  it the evidence bar, filled to E_k, with the re-plan threshold marked (green on a re-plan
+  step). A trace without predicted particles (``aidm simulate`` without ``--particles``) or
+  without plans (a sweep's stored trace) still animates; a note in the view says what it lacks;
 - bottom row: time series of speed, acceleration and steering angle over the whole run, drawn
   solid up to t_k with a moving time cursor.
 
@@ -55,15 +57,32 @@ REPLAN_COLOUR = "tab:green"
 
 
 def has_particles(trace: Trace) -> bool:
-    """True where the trace holds predicted OV particles and planned ego trajectories."""
-    return trace.predicted_ov_xy.size > 0 and trace.planned_ego.size > 0
+    """True where the trace holds the other vehicle's predicted particles."""
+    return trace.predicted_ov_xy.size > 0
+
+
+def has_plan(trace: Trace) -> bool:
+    """True where the trace holds the driver's planned ego trajectories."""
+    return trace.planned_ego.size > 0
+
+
+def missing_note(trace: Trace) -> str:
+    """What the video cannot show because the trace does not hold it ("" when complete)."""
+    missing = [what for what, held in (("predicted particles", has_particles(trace)), ("planned trajectory", has_plan(trace)))
+               if not held]
+    if not missing:
+        return ""
+    return (" and ".join(missing) + " not stored in this trace"
+            + (" (aidm simulate ... --particles stores them)" if not has_particles(trace) else ""))
 
 
 def load_trace(path: str | os.PathLike) -> Trace:
     """A ``Trace`` from a Parquet file written by ``Trace.to_parquet``.
 
-    Without the particle columns, ``predicted_ov_xy`` is (T, 0, 0, 2) and ``planned_ego``
-    (T, 0, 5) (``has_particles`` is False); ``belief_particles`` is None unless stored.
+    Without the particle columns ``predicted_ov_xy`` is (T, 0, 0, 2) (``has_particles`` is
+    False); without the plan (``to_parquet(plan=True)``, which ``aidm simulate`` always writes)
+    ``planned_ego`` is (T, 0, 5) (``has_plan`` is False); ``belief_particles`` is None unless
+    stored.
     ``timing`` is empty (the file does not hold it). Raises ``ValueError`` naming the problem
     for a file that is not a trace.
     """
@@ -78,6 +97,7 @@ def load_trace(path: str | os.PathLike) -> Trace:
     try:
         meta = json.loads(md.get(b"aidm.meta", b"{}"))
         shape = json.loads(md[b"aidm.particle_shape"]) if b"aidm.particle_shape" in md else None
+        plan_shape = json.loads(md[b"aidm.plan_shape"]) if b"aidm.plan_shape" in md else None
     except (json.JSONDecodeError, UnicodeDecodeError) as e:
         raise ValueError(f"{path}: unreadable aidm metadata ({e})") from None
     names = set(table.column_names)
@@ -107,14 +127,18 @@ def load_trace(path: str | os.PathLike) -> Trace:
         except ValueError:
             raise ValueError(f"{path}: column {name} does not hold {T} rows of shape {tail}") from None
 
-    if shape is not None and "predicted_ov_xy" in names and "planned_ego" in names:
+    predicted, planned = np.zeros((T, 0, 0, 2)), np.zeros((T, 0, 5))
+    if shape is not None and "predicted_ov_xy" in names:
         if not (isinstance(shape, list) and len(shape) == 3 and all(isinstance(s, int) and s >= 0 for s in shape)):
             raise ValueError(f"{path}: aidm.particle_shape must be [H, N, 2], got {shape!r}")
         H, N, _ = shape
         predicted = lists("predicted_ov_xy", (H, N, 2))
-        planned = lists("planned_ego", (H, 5))
-    else:
-        predicted, planned = np.zeros((T, 0, 0, 2)), np.zeros((T, 0, 5))
+        if plan_shape is None:  # files written before aidm.plan_shape: the plan has the particles' horizon
+            plan_shape = [H, 5]
+    if plan_shape is not None and "planned_ego" in names:
+        if not (isinstance(plan_shape, list) and len(plan_shape) == 2 and all(isinstance(s, int) and s >= 0 for s in plan_shape)):
+            raise ValueError(f"{path}: aidm.plan_shape must be [H, 5], got {plan_shape!r}")
+        planned = lists("planned_ego", tuple(plan_shape))
     belief_particles = None
     if "belief_particles" in names:
         flat = table.column("belief_particles").to_pylist()
@@ -228,10 +252,17 @@ class _Scene:
         self.trail_ov, = top.plot([], [], color=F.OTHER_COLOUR, lw=0.9, alpha=0.5, zorder=4)
         self.pred = LineCollection([], colors=F.OTHER_COLOUR, linewidths=0.6, alpha=0.3, zorder=3)
         top.add_collection(self.pred)
-        top.plot([], [], color=F.OTHER_COLOUR, lw=0.8, alpha=0.5, label=f"predicted {ov} particles")
+        if has_particles(tr):
+            top.plot([], [], color=F.OTHER_COLOUR, lw=0.8, alpha=0.5, label=f"predicted {ov} particles")
         self.belief = top.scatter([], [], s=4, color=F.BELIEF_COLOUR, alpha=0.8, zorder=7,
                                   label=f"belief particles ({ov} position)" if tr.belief_particles is not None else None)
-        self.plan, = top.plot([], [], color=F.EGO_COLOUR, lw=1.6, marker=".", ms=3, zorder=4, label="planned ego trajectory")
+        self.plan, = top.plot([], [], color=F.EGO_COLOUR, lw=1.6, marker=".", ms=3, zorder=4,
+                              label="planned ego trajectory" if has_plan(tr) else None)
+        # say in the video what the trace could not show, rather than refusing to animate it
+        self.note = missing_note(tr)
+        if self.note:
+            top.text(0.5, 0.02, self.note, transform=top.transAxes, ha="center", va="bottom", fontsize=8, color="0.25",
+                     style="italic", zorder=11, bbox={"boxstyle": "round,pad=0.25", "fc": "white", "ec": "0.6", "alpha": 0.85})
         self.ego_patch = F.draw_vehicle(top, tr.ego[0], F.EGO_COLOUR, "ego", length, width)
         self.ov_patch = F.draw_vehicle(top, tr.other[0], F.OTHER_COLOUR, ov, length, width)
         top.set_title(" ", fontsize=10)  # room for the clock and the status line above the view

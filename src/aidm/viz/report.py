@@ -295,14 +295,16 @@ tr.section td{background:#e8eef7;font-weight:bold}
 .scroll{overflow-x:auto}
 .repro td:first-child,.repro th:first-child{position:sticky;left:0;background:#fff;z-index:2;min-width:14em;max-width:22em}
 .repro th:first-child{background:#f0f0f0;z-index:3}
+.repro td{max-width:18em}
 .repro tr.section td{position:static}
 .repro tr.section td:first-child{background:#e8eef7}
-.glance{display:flex;flex-wrap:wrap;gap:1em;align-items:flex-start}
-.glance .verdicts{flex:0 1 560px;min-width:420px}
-.glance .fig6{flex:1 1 620px;min-width:480px}
-.glance .fig6 figure{display:block;margin:0}
-.met{background:#d9f2d9}.missed{background:#f8d4d4}.thin{background:#eeeeee;color:#555}
-.verdicts table{font-size:11.5px;width:100%}
+.glance .fig6 figure{display:block;margin:.3em 0}
+.glance p{margin:.3em 0}
+.met{background:#d9f2d9;padding:0 .3em}.missed{background:#f8d4d4;padding:0 .3em;font-weight:bold}
+.thin{background:#eeeeee;color:#555;padding:0 .3em}
+.verdicts table{font-size:11.5px;margin:.2em 0}
+.verdicts td{padding:1px 6px;white-space:nowrap}
+.verdicts tr.section td{padding:1px 6px}
 .key{font-size:12px;margin:.3em 0;padding:.3em .5em;border:1px solid #ddd;background:#fafafa;display:inline-block}
 .key span{padding:0 .4em;margin-right:.6em;border:1px solid #ccc}
 .hdr{font-size:12px;color:#333;margin:.2em 0 .6em}
@@ -445,19 +447,24 @@ def _glance(default_rows, variants, metrics) -> str:
         return '<p class="na">No runs with the default parameter set.</p>'
     rows = [r for v in ("full", "policies-x10") for r in default_rows.get(v, [])]
     verdicts = row_verdicts(rows, metrics.get(BASE_VARIANT))
-    body = []
+    body, section = [], None
     for v in verdicts:
+        if v.section != section:  # one group row per section keeps every item on one line
+            section = v.section
+            body.append(f'<tr class="section"><td colspan="5">{_e(section)}</td></tr>')
         state = v.verdict if v.enough_runs else "thin"
         cls, word = VERDICT_CLASSES.get(state, ("", v.verdict))
         if state == "thin":
             word += f" (n={v.n}, needs {v.min_runs})"
-        body.append([_e(v.section), _e(v.item), _e(v.ours), _e(v.reference), _e(v.tolerance), f'<span class="{cls}">{_e(word)}</span>'])
+        cells = [_e(v.item), _e(v.ours), _e(v.reference), _e(v.tolerance), f'<span class="{cls}">{_e(word)}</span>']
+        body.append("<tr>" + "".join(f"<td>{c}</td>" for c in cells) + "</tr>")
     counts = Counter("thin" if not v.enough_runs else v.verdict for v in verdicts)
     if verdicts:
         summary = (f'<p><b>{counts.get("met", 0)} met, {counts.get("MISSED", 0)} missed, {counts.get("thin", 0)} not enough runs</b> '
                    f'of the {len(verdicts)} <code>aidm validate</code> items these runs can judge (full model; '
                    '<code>policies-x10</code> for its lateral-incursion items).</p>')
-        panel = summary + _table(["section", "item", "ours", "reference", "tolerance", "verdict"], body)
+        head = "".join(f"<th>{h}</th>" for h in ("item", "ours", "reference", "tolerance", "verdict"))
+        panel = summary + f"<table><thead><tr>{head}</tr></thead><tbody>{''.join(body)}</tbody></table>"
     else:
         panel = '<p class="na">No full-model runs of the paper\'s scenarios: nothing to judge.</p>'
     panel += ('<p class="small">The per-step evidence and the benign control need the traces: <code>aidm validate '
