@@ -283,3 +283,40 @@ def test_explain_reset_act_and_attend(tiny_f2r):
     driver.act(VehicleState(x=3.0, y=0.0, heading=0.0, speed=15.0), far)
     assert abs(driver.explain().belief_other.x - 63.0) < 1.0
     assert driver.explain().step == 1
+
+
+@pytest.mark.timeout(900)
+def test_python_repetition_reproduces_the_cli_run_exactly(tmp_path):
+    """README: ``run(scenario, params, repetition=r)`` is ``aidm simulate ... --seed r`` (the
+    CLI's --seed is a repetition number; the raw seed it prints is ``run``'s ``seed=``)."""
+    from aidm.cli import app
+
+    cfg = tmp_path / "tiny.toml"
+    cfg.write_text(TINY_TOML)
+    out = tmp_path / "out"
+    argv = ["simulate", "front-to-rear", "--speed", "15", "--gap", "1.5", "--seed", "2", "--steps", "6", "--config", str(cfg),
+            "--out", str(out)]
+    result = CliRunner().invoke(app, argv)
+    assert result.exit_code == 0, result.output
+    (record,) = out.glob("*.json")
+    rec = json.loads(record.read_text())
+    assert str(rec["seed"]) in result.stdout and "derived from repetition 2" in result.stdout  # the raw seed is printed
+    cols, _ = read_parquet(out / rec["files"]["trace"])
+
+    scenario = front_to_rear(speed=15.0, gap=1.5, n_steps=6)
+    params = resolve("published", "full", overrides=TINY, scenario_overrides=scenario.driver_overrides)
+    by_repetition = run(scenario, params, repetition=2).columns()
+    by_seed = run(scenario, params, seed=rec["seed"]).columns()
+    assert set(by_repetition) == set(cols)
+    for name, values in cols.items():  # identical traces, column by column
+        np.testing.assert_array_equal(by_repetition[name], values, err_msg=name)
+        np.testing.assert_array_equal(by_seed[name], values, err_msg=name)
+    # the raw seed 2 is another run, and both names at once are refused
+    assert not np.array_equal(run(scenario, params, seed=2).columns()["belief_mean_other_a"], cols["belief_mean_other_a"])
+    with pytest.raises(ValueError, match="not both"):
+        run(scenario, params, seed=1, repetition=1)
+    # --repetition is the same option as --seed
+    again = CliRunner().invoke(app, [*argv[:6], "--repetition", "2", *argv[8:-1], str(tmp_path / "again")])
+    assert again.exit_code == 0, again.output
+    (record2,) = (tmp_path / "again").glob("*.json")
+    assert json.loads(record2.read_text())["seed"] == rec["seed"]

@@ -29,7 +29,7 @@ def animate_command(
     variant: Optional[str] = typer.Option(None, help="scenario variant (lateral-incursion: steep/medium/shallow, intersection: rs/rns); for front-to-rear the driver variant, as in simulate front-to-rear"),
     speed: Optional[float] = typer.Option(None, help="intersection: ego speed (15.5); front-to-rear: v0 (15), m/s"),
     gap: Optional[float] = typer.Option(None, help="front-to-rear: time gap (1.5), s"),
-    seed: Optional[int] = typer.Option(None, help="repetition number (0)"),
+    seed: Optional[int] = typer.Option(None, "--seed", "--repetition", help="repetition number (0), as for simulate (--seed and --repetition are one option)"),
     ablation: Optional[str] = typer.Option(None, help=ABLATION_HELP),
     preset: Optional[str] = typer.Option(None, help="parameter preset (published)"),
     config: Optional[Path] = typer.Option(None, help="TOML configuration file (as for simulate)"),

@@ -23,7 +23,7 @@ def bench_command(
     speed: Optional[float] = typer.Option(None, help="initial speed, m/s (front-to-rear: 15; the intersection's ego: 15.5; refused where the scenario has none)"),
     gap: Optional[float] = typer.Option(None, help="bumper-to-bumper time gap, s (front-to-rear only: 1.5)"),
     steps: int = typer.Option(30, min=1, help="steps per run"),
-    seed: int = typer.Option(0, min=0, help="repetition number"),
+    seed: int = typer.Option(0, "--seed", "--repetition", min=0, help="repetition number (--seed and --repetition are one option)"),
     variant: Optional[str] = typer.Option(None, help="ablation variant (default: full)"),
     preset: Optional[str] = typer.Option(None, help="parameter preset (default: published)"),
     config: Optional[Path] = typer.Option(None, help="TOML configuration file (as for simulate)"),

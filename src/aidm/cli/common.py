@@ -31,7 +31,9 @@ SET_HELP = ("override one driver parameter, section.field=value (repeatable; app
 SPEC_SET_HELP = ("override one driver parameter in every run, section.field=value (repeatable; over the spec's own "
                  "overrides); the spec is then named <name>+<hash>, and so is its default results folder")
 ABLATION_HELP = f"driver ablation variant: {', '.join(VARIANTS)} or one defined in --config (default: full)"
-SEED_HELP = "repetition number; the run's seed is derived from (scenario, condition, ablation variant, repetition)"
+SEED_HELP = ("repetition number (--seed and --repetition are one option): the run's raw seed is derived from (scenario, "
+             "condition, driver variant, repetition) and printed; aidm.sim.run(scenario, params, repetition=N, variant=V) "
+             "is the same run in Python")
 STEPS_HELP = "number of 0.2 s steps to simulate (default: the scenario's duration)"
 PARTICLES_HELP = "also store the predicted OV particles (and the belief particles) per step in the Parquet file, for aidm animate (the planned ego trajectory is always stored)"
 

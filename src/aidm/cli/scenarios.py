@@ -355,7 +355,7 @@ def print_summary(setup: ScenarioSetup, repetition: int, seed_value: int, row: M
         ("wall time / step, extension", ms(timing["extend"])),
         ("wall time / step, re-plan", ms(timing["replan"])),
         ("total wall time (incl. compile)", fmt(wall, "s", 1)),
-        ("seed", f"{seed_value} (repetition {repetition})"),
+        ("seed (raw)", f"{seed_value} (derived from repetition {repetition})"),
     ]
     for r in rows:
         table.add_row(*r)

@@ -57,7 +57,7 @@ simulate_app = typer.Typer(
 def simulate_front_to_rear(
     speed: float = typer.Option(15.0, help="initial speed v0 of both vehicles, m/s (> 0)"),
     gap: float = typer.Option(1.5, help="bumper-to-bumper time gap, s (> 0)"),
-    seed: int = typer.Option(0, min=0, help="repetition number; the run's seed is derived from (scenario, condition, variant, repetition)"),
+    seed: int = typer.Option(0, "--seed", "--repetition", min=0, help=SEED_HELP),
     variant: Optional[str] = typer.Option(None, help=f"ablation variant: {', '.join(VARIANTS)} or one defined in --config (default: full)"),
     preset: Optional[str] = typer.Option(None, help="parameter preset: published or documented (default: published)"),
     config: Optional[Path] = typer.Option(None, help="TOML file with driver.<section> overrides and variants.<name> tables (see aidm config show)"),
@@ -134,7 +134,7 @@ def simulate_front_to_rear(
         ("wall time / step, extension", ms(timing["extend"])),
         ("wall time / step, re-plan", ms(timing["replan"])),
         ("total wall time (incl. compile)", fmt(wall, "s", 1)),
-        ("seed", f"{run_seed_value} (repetition {seed})"),
+        ("seed (raw)", f"{run_seed_value} (derived from repetition {seed})"),
     ]
     for row in rows:
         table.add_row(*row)
@@ -157,7 +157,7 @@ def _simulate_scenario(command: str, *, variant: str | None = None, speed: float
 @simulate_app.command("lateral-incursion")
 def simulate_lateral_incursion(
     variant: str = typer.Option("medium", help="scenario variant: steep, medium or shallow (docs/scenarios.md)"),
-    seed: int = typer.Option(0, min=0, help=SEED_HELP),
+    seed: int = typer.Option(0, "--seed", "--repetition", min=0, help=SEED_HELP),
     ablation: Optional[str] = typer.Option(None, help=ABLATION_HELP),
     preset: Optional[str] = typer.Option(None, help="parameter preset: published or documented (default: published)"),
     config: Optional[Path] = typer.Option(None, help="TOML file with driver.<section> overrides and variants.<name> tables (see aidm config show)"),
@@ -175,7 +175,7 @@ def simulate_lateral_incursion(
 def simulate_intersection(
     variant: str = typer.Option("rs", help="scenario variant: rs (waits at its stop line, then turns) or rns (turns without stopping)"),
     speed: float = typer.Option(15.5, help="ego initial speed, m/s (> 0; the paper: 14.66, 15.50, 16.33)"),
-    seed: int = typer.Option(0, min=0, help=SEED_HELP),
+    seed: int = typer.Option(0, "--seed", "--repetition", min=0, help=SEED_HELP),
     ablation: Optional[str] = typer.Option(None, help=ABLATION_HELP),
     preset: Optional[str] = typer.Option(None, help="parameter preset: published or documented (default: published)"),
     config: Optional[Path] = typer.Option(None, help="TOML configuration file (as for front-to-rear)"),
@@ -191,7 +191,7 @@ def simulate_intersection(
 
 @simulate_app.command("benign")
 def simulate_benign(
-    seed: int = typer.Option(0, min=0, help=SEED_HELP),
+    seed: int = typer.Option(0, "--seed", "--repetition", min=0, help=SEED_HELP),
     ablation: Optional[str] = typer.Option(None, help=ABLATION_HELP),
     preset: Optional[str] = typer.Option(None, help="parameter preset: published or documented (default: published)"),
     config: Optional[Path] = typer.Option(None, help="TOML configuration file (as for front-to-rear)"),
@@ -208,7 +208,7 @@ def simulate_benign(
 @simulate_app.command(scenarios.FILE_COMMAND, hidden=True)
 def simulate_file(
     path: str = typer.Argument(..., help="scenario TOML file (docs/scenarios.md), or a shipped scenario name"),
-    seed: int = typer.Option(0, min=0, help=SEED_HELP),
+    seed: int = typer.Option(0, "--seed", "--repetition", min=0, help=SEED_HELP),
     ablation: Optional[str] = typer.Option(None, help=ABLATION_HELP),
     preset: Optional[str] = typer.Option(None, help="parameter preset: published or documented (default: published)"),
     config: Optional[Path] = typer.Option(None, help="TOML configuration file (as for front-to-rear)"),

@@ -1,5 +1,5 @@
-"""The closed loop: ``run(scenario, params, seed) -> Trace``, and ``ClosedLoop``, the same
-loop one step at a time.
+"""The closed loop: ``run(scenario, params, seed) -> Trace`` (or ``run(scenario, params,
+repetition=r, variant=v)``), and ``ClosedLoop``, the same loop one step at a time.
 
 There is one driver loop: the world (``aidm.world.world.World``) moves both vehicles, and a
 ``aidm.HumanDriver`` (``aidm.api``) drives the ego from the true states through its own
@@ -9,6 +9,12 @@ script (or with a control given to ``ClosedLoop.step``, as ``aidm.gym`` does).
 
 Random numbers: one JAX key and one NumPy generator per run, both derived from ``seed``
 (``HumanDriver.reset``); step k uses ``fold_in(key, k)``, so a run is reproducible alone.
+
+Two names, two meanings, as on the command line: ``seed`` is the raw seed; ``repetition`` is
+the repetition number of ``aidm simulate --seed/--repetition`` and of a sweep, from which the
+raw seed is derived with the run's identity (``aidm.seeding.run_seed(scenario.name,
+scenario.condition, variant, repetition)``). ``run(sc, params, repetition=0, variant="full")``
+is the run ``aidm simulate`` makes with ``--seed 0`` (it prints that raw seed).
 """
 
 from __future__ import annotations
@@ -17,6 +23,7 @@ import numpy as np
 
 from aidm.agent.params import DriverParams
 from aidm.api import HumanDriver, RoadDescription, VehicleState
+from aidm.seeding import run_seed
 from aidm.sim.trace import Trace
 from aidm.world.scenario import Scenario
 from aidm.world.world import World, WorldState
@@ -108,10 +115,27 @@ class ClosedLoop:
         )
 
 
-def run(scenario: Scenario, params: DriverParams, seed: int = 0, *, driver=None) -> Trace:
-    """Simulate ``scenario`` with a driver of ``params`` (``aidm.agent.presets.resolve``) and
-    ``seed``. ``driver``: an already built ``aidm.agent.driver.Driver`` for these parameters,
-    road and norms (optional; the compiled code is cached per configuration anyway)."""
+def run(scenario: Scenario, params: DriverParams, seed: int | None = None, *, repetition: int | None = None,
+        variant: str = "full", driver=None) -> Trace:
+    """Simulate ``scenario`` with a driver of ``params`` (``aidm.agent.presets.resolve``).
+
+    Args:
+      seed: the raw seed (default 0).
+      repetition: instead of ``seed``, the repetition number of the command line and of the
+        sweeps: the seed is then ``aidm.seeding.run_seed(scenario.name, scenario.condition,
+        variant, repetition)``, so ``run(sc, params, repetition=r, variant=v)`` is the run of
+        ``aidm simulate ... --variant v --seed r`` (module doc). Giving both is an error.
+      variant: the driver variant's name that ``params`` were resolved with (part of the run
+        identity; used with ``repetition`` only).
+      driver: an already built ``aidm.agent.driver.Driver`` for these parameters, road and
+        norms (optional; the compiled code is cached per configuration anyway).
+    """
+    if repetition is not None:
+        if seed is not None:
+            raise ValueError("give seed (the raw seed) or repetition (the command line's --seed), not both")
+        seed = run_seed(scenario.name, scenario.condition, variant, repetition)
+    elif seed is None:
+        seed = 0
     loop = ClosedLoop(scenario, HumanDriver.from_params(params, seed=seed, dt=scenario.dt, driver=driver))
     loop.reset()
     while not loop.done:
