@@ -7,9 +7,11 @@
    the agent: a lateral controller that takes the other vehicle into the driver's lane from
    t = 1 s, then brakes at -4 m/s^2 for 2 s -> ``gym_cut_in.png`` (``aidm.viz.plot_run``).
 
-    python examples/integration_figures.py [--out docs/figures] [--quick]
+    python examples/integration_figures.py [--out results/integration_figures] [--quick]
 
-``--quick`` uses a tiny driver (a check that the script runs; the figures are not the
+The figures go to ``results/integration_figures/`` (ignored by git) by default, so running the
+example changes nothing tracked; the maintainers regenerate the figures the docs show with
+``--out docs/figures``. ``--quick`` uses a tiny driver (a check that the script runs; the figures are not the
 model's). Needs ``pip install -e '.[integrations]'``.
 """
 
@@ -156,7 +158,8 @@ def gym_cut_in(out: Path, overrides: dict | None) -> dict:
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--out", type=Path, default=Path("docs/figures"))
+    ap.add_argument("--out", type=Path, default=Path("results/integration_figures"),
+                    help="folder of the figures (docs/figures: the ones the docs show)")
     ap.add_argument("--quick", action="store_true", help="tiny driver: check that the script runs")
     ap.add_argument("--only", choices=("highway", "gym"), default=None)
     args = ap.parse_args(argv)

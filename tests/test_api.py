@@ -300,17 +300,18 @@ def test_python_repetition_reproduces_the_cli_run_exactly(tmp_path):
     assert result.exit_code == 0, result.output
     (record,) = out.glob("*.json")
     rec = json.loads(record.read_text())
-    assert str(rec["seed"]) in result.stdout and "derived from repetition 2" in result.stdout  # the raw seed is printed
+    flat = " ".join(result.stdout.replace("│", " ").split())  # the summary table, unwrapped
+    assert f"seed (raw) {rec['seed']} (derived from repetition 2)" in flat  # the raw seed is printed
     cols, _ = read_parquet(out / rec["files"]["trace"])
 
     scenario = front_to_rear(speed=15.0, gap=1.5, n_steps=6)
     params = resolve("published", "full", overrides=TINY, scenario_overrides=scenario.driver_overrides)
     by_repetition = run(scenario, params, repetition=2).columns()
     by_seed = run(scenario, params, seed=rec["seed"]).columns()
-    assert set(by_repetition) == set(cols)
-    for name, values in cols.items():  # identical traces, column by column
-        np.testing.assert_array_equal(by_repetition[name], values, err_msg=name)
-        np.testing.assert_array_equal(by_seed[name], values, err_msg=name)
+    assert set(by_repetition) == set(cols) - {"planned_ego"}  # aidm simulate also stores the plan
+    for name in by_repetition:  # identical traces, column by column
+        np.testing.assert_array_equal(by_repetition[name], cols[name], err_msg=name)
+        np.testing.assert_array_equal(by_seed[name], cols[name], err_msg=name)
     # the raw seed 2 is another run, and both names at once are refused
     assert not np.array_equal(run(scenario, params, seed=2).columns()["belief_mean_other_a"], cols["belief_mean_other_a"])
     with pytest.raises(ValueError, match="not both"):

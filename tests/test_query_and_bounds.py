@@ -84,3 +84,16 @@ def test_spec_sizes_are_bounded():
         parse_spec({"n_steps": 5000, "blocks": [{"scenario": "benign"}]})
     res = runner.invoke(app, ["validate", "--seeds", "100000"])
     assert res.exit_code == 2 and "seeds" in res.output
+
+
+def test_query_and_report_name_a_file_given_as_results(tmp_path):
+    """``--results FILE``: the message says it is a file, not "no such folder" (issue 27)."""
+    path = tmp_path / "summary.parquet"
+    path.write_bytes(b"")
+    for argv in (["query", "SELECT 1", "--results", str(path)], ["report", "--results", str(path)]):
+        res = runner.invoke(app, argv)
+        assert res.exit_code == 2, res.output
+        lines = res.stderr.splitlines()
+        assert len(lines) == 1 and lines[0].startswith("error: results: ") and "is a file" in lines[0], res.stderr
+    res = runner.invoke(app, ["query", "SELECT 1", "--results", str(tmp_path / "nowhere")])
+    assert res.exit_code == 2 and "no such folder" in res.stderr

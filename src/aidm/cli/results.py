@@ -30,8 +30,7 @@ def query_command(
     try:
         if format not in ("table", "csv", "json"):
             raise InputError("format", f"unknown format {format!r}; choose table, csv or json")
-        if not results.is_dir():
-            raise InputError("results", f"{results}: no such folder")
+        _check_results(results)
     except InputError as e:
         raise fail(e)
     try:
@@ -67,14 +66,21 @@ def build_report(results: Path, out: Path) -> None:
     build(results, out)
 
 
+def _check_results(results: Path) -> None:
+    """``--results`` must be a results folder (it holds runs/ and summaries/), not a file."""
+    if results.is_file():
+        raise InputError("results", f"{results} is a file; give the results folder of a sweep (the one holding summaries/ and runs/)")
+    if not results.is_dir():
+        raise InputError("results", f"{results}: no such folder")
+
+
 def report_command(
     results: Path = typer.Option(Path("results/quick"), help="results folder of a sweep"),
     out: Optional[Path] = typer.Option(None, help="HTML file to write (default: <results>/report.html, where aidm reproduce writes it)"),
 ) -> None:
     """Write the self-contained HTML report of a results folder."""
     try:
-        if not results.is_dir():
-            raise InputError("results", f"{results}: no such folder")
+        _check_results(results)
         if out is None:
             out = results / "report.html"
         if out.is_dir():
