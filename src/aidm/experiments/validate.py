@@ -30,6 +30,12 @@ so a ``paper`` results folder serves it), run with ``run_sweep`` into a resumabl
   (``aidm.analysis.statistics``) against the paper's values with the issue's bounds (I_Delta
   <= 0.05 s, I_a <= 0.6 m/s^2, lateral W <= 0.55 s, intersection D_JS <= 0.05 and W <= 0.45 s).
 
+``row_verdicts(rows, metrics)`` judges the items that summary rows alone can (front-to-rear,
+lateral incursion, intersection, statistics; not the evidence or the benign control, which need
+the traces) on any run set: the report's verdict panel. Each verdict carries ``n`` (the runs
+it rests on) and ``min_runs`` (``MIN_RUNS``); ``enough_runs`` says whether the report may call
+it met or missed, else "not enough runs".
+
 Repetitions per condition: ``seeds`` for front-to-rear and intersection, ``2 x seeds`` for the
 lateral incursion (the paper's 32 and 64), ``max(4, seeds // 4)`` for the benign control.
 A verdict is True (met), False (missed) or None (information only).

@@ -9,16 +9,18 @@ style is inline, there are no scripts and no links to other resources.
 Contents, in this order (the first screen answers "how well does this reproduce the paper?"):
 
 - the header: the package version, the git commit of the checkout the report was built from
-  (``git describe``-style, with "+ local changes" for a dirty tree; "not a git checkout" for an
+  (the short hash, with "+ local changes" for a dirty tree; "not a git checkout" for an
   installed package), the model fingerprint (``aidm.fingerprint.model_fingerprint``, "n/a"
   where the package has none), the runs, specs and versions of the store;
 - "At a glance": the verdict panel (``aidm.experiments.validate.row_verdicts``: the
   ``aidm validate`` items that summary rows can judge, each met / missed / not enough runs,
-  ours beside the reference) next to the Fig. 6-style ablation figure of the fit statistics;
-- the reproduction table (its first column, the measure, stays in view while the variants
-  scroll sideways; the colour key is right above it): for every fit metric of the paper (``statistics.METRICS``) and a set
-  of descriptive measures (outcome shares, median response times), per variant our value
-  +- SD (posterior SD for I, bootstrap SD otherwise), the human reference, and the
+  ours beside the reference) above the Fig. 6-style ablation figure of the fit statistics
+  (every panel names the variants on its x axis);
+- the reproduction table, in a pane of its own whose header row and first column (the
+  measure) stay in view while the variants scroll, with the colour key right above it: for
+  every fit metric of the paper (``statistics.METRICS``) and a set of descriptive measures
+  (outcome shares, median response times), per variant our value +- SD (posterior SD for I,
+  bootstrap SD otherwise), the human reference, and the
   replication target (the deposit tables shipped in ``aidm/data/targets``; the paper's
   statements where it gives no number). A cell of an ablation whose difference from the full
   model has |SNR| > 3 (docs/model.md §8.5) is marked. Where a human number is missing the row
@@ -293,9 +295,9 @@ tr.section td{background:#e8eef7;font-weight:bold}
 .sig{background:#ffe9b3}
 .na{color:#888;font-style:italic}
 .scroll{overflow-x:auto}
+.pane{max-height:85vh;overflow:auto;border:1px solid #ddd}
 .repro td:first-child,.repro th:first-child{position:sticky;left:0;background:#fff;z-index:2;min-width:14em;max-width:22em}
 .repro th:first-child{background:#f0f0f0;z-index:3}
-.repro td{max-width:18em}
 .repro tr.section td{position:static}
 .repro tr.section td:first-child{background:#e8eef7}
 .glance .fig6 figure{display:block;margin:.3em 0}
@@ -442,7 +444,7 @@ VERDICT_CLASSES = {"met": ("met", "met"), "MISSED": ("missed", "missed"), "thin"
 
 
 def _glance(default_rows, variants, metrics) -> str:
-    """The first screen: the verdict panel beside the Fig. 6-style figure."""
+    """The first screen: the verdict panel (one line per item) above the Fig. 6-style figure."""
     if not variants:
         return '<p class="na">No runs with the default parameter set.</p>'
     rows = [r for v in ("full", "policies-x10") for r in default_rows.get(v, [])]
@@ -478,7 +480,7 @@ def _glance(default_rows, variants, metrics) -> str:
 
 COLOUR_KEY = ('<div class="key"><span class="sig">highlighted</span>differs from <b>full</b> with |SNR| &gt; 3 '
               '<span class="na">grey italics</span>not computable (the reason is given) · SNR = difference / '
-              '√(SD₁² + SD₂²) · the first column stays in view while the table scrolls sideways</div>')
+              '√(SD₁² + SD₂²) · the table scrolls inside its pane: its header row and first column stay in view</div>')
 
 
 def _reproduction_table(default_rows, variants, metrics, seed, n_samples) -> str:
@@ -515,7 +517,7 @@ def _reproduction_table(default_rows, variants, metrics, seed, n_samples) -> str
             f'{n_samples} samples; D_JS, W: bootstrap mean ± SD over {n_samples} resamples; shares and medians: the '
             'estimate ± bootstrap SD. A highlighted cell differs from the full model with |SNR| &gt; 3 '
             '(SNR = difference / √(SD₁² + SD₂²), §7.5). n: runs (or responses) used.</p>')
-    return f'{COLOUR_KEY}<div class="scroll"><table class="repro"><thead><tr>{head}</tr></thead><tbody>{body}</tbody></table></div>{note}'
+    return f'{COLOUR_KEY}<div class="scroll pane"><table class="repro"><thead><tr>{head}</tr></thead><tbody>{body}</tbody></table></div>{note}'
 
 
 def _figures(default_rows, variants, metrics, sens_metrics) -> str:
