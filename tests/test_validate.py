@@ -147,3 +147,22 @@ def test_trace_round_trip_through_columns(tmp_path):
                  "components_executed", "belief_mean", "belief_sd", "collided", "departed"):
         np.testing.assert_array_equal(getattr(back, name), getattr(tr, name), err_msg=name)
     assert back.meta["scenario"] == "x"
+
+
+def test_row_verdicts_count_runs_and_say_when_there_are_too_few():
+    """The report's panel (issue 27): the items summary rows can judge, with their run counts."""
+    rows = []
+    for sv, n, outcome in (("steep", 2, "passed_left"), ("medium", 10, "passed_left")):
+        rows += [{"scenario": "lateral-incursion", "scenario_variant": sv, "variant": "full", "status": "ok", "outcome": outcome,
+                  "brake_rt": 1.0, "steer_rt": 1.2} for _ in range(n)]
+    rows += [{"scenario": "intersection", "scenario_variant": "rs", "variant": "full", "status": "ok", "outcome": "avoided_by_braking",
+              "brake_rt": 1.1, "steer_rt": None}] * 4
+    rows.append({"scenario": "lateral-incursion", "scenario_variant": "steep", "variant": "full", "status": "error"})
+    verdicts = {v.item: v for v in V.row_verdicts(rows)}
+    steep, medium = verdicts["full, steep: collision share (n=2)"], verdicts["full, medium: collision share (n=10)"]
+    assert (steep.n, steep.min_runs, steep.enough_runs) == (2, V.MIN_RUNS["share"], False)  # the failed run is not counted
+    assert medium.enough_runs and medium.passed is False  # no collision in 10 runs against the deposit's 83 %
+    rs = verdicts["RS: median brake RT"]
+    assert rs.n == 4 and rs.enough_runs and not verdicts["RS: collision share (n=4)"].enough_runs
+    assert not any(k.startswith("RNS") for k in verdicts)  # no RNS runs: no RNS items, no RNS-vs-RS comparison
+    assert all(v.section != "front-to-rear" for v in verdicts.values())
