@@ -286,7 +286,7 @@ def test_first_screen_has_verdicts_and_the_fig6_figure_before_any_table(built):
     assert "<table" not in text[:glance]  # the header is a line, not a table
     panel = text[glance:fig6]
     # the verdict panel: judged items of validate beside their references, with all three states
-    assert "met</span>" in panel and "not enough runs (n=" in panel
+    assert "met</span>" in panel and re.search(r"not enough runs \(\d+ of \d+\)</span>", panel)
     assert "Fisher exact" in panel and "binomial 95 %" in panel and "paper 0.02" in panel
     # the colour key sits just above the reproduction table, whose first column is sticky
     key, repro = text.index('class="key"'), text.index('class="repro"')

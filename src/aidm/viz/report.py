@@ -305,7 +305,8 @@ tr.section td{background:#e8eef7;font-weight:bold}
 .met{background:#d9f2d9;padding:0 .3em}.missed{background:#f8d4d4;padding:0 .3em;font-weight:bold}
 .thin{background:#eeeeee;color:#555;padding:0 .3em}
 .verdicts table{font-size:11.5px;margin:.2em 0}
-.verdicts td{padding:1px 6px;white-space:nowrap}
+.verdicts td{padding:1px 6px}
+.verdicts td:nth-child(2),.verdicts td:nth-child(4),.verdicts td:last-child{white-space:nowrap}
 .verdicts tr.section td{padding:1px 6px}
 .key{font-size:12px;margin:.3em 0;padding:.3em .5em;border:1px solid #ddd;background:#fafafa;display:inline-block}
 .key span{padding:0 .4em;margin-right:.6em;border:1px solid #ccc}
@@ -457,7 +458,7 @@ def _glance(default_rows, variants, metrics) -> str:
         state = v.verdict if v.enough_runs else "thin"
         cls, word = VERDICT_CLASSES.get(state, ("", v.verdict))
         if state == "thin":
-            word += f" (n={v.n}, needs {v.min_runs})"
+            word += f" ({v.n} of {v.min_runs})"
         cells = [_e(v.item), _e(v.ours), _e(v.reference), _e(v.tolerance), f'<span class="{cls}">{_e(word)}</span>']
         body.append("<tr>" + "".join(f"<td>{c}</td>" for c in cells) + "</tr>")
     counts = Counter("thin" if not v.enough_runs else v.verdict for v in verdicts)
@@ -470,7 +471,7 @@ def _glance(default_rows, variants, metrics) -> str:
     else:
         panel = '<p class="na">No full-model runs of the paper\'s scenarios: nothing to judge.</p>'
     panel += ('<p class="small">The per-step evidence and the benign control need the traces: <code>aidm validate '
-              '--results DIR</code> judges them. "Not enough runs": fewer runs than the item needs to be judged '
+              '--results DIR</code> judges them. "Not enough runs (k of m)": k runs where the item needs m to be judged '
               '(a median 3, a share 8, a Fig. 6 statistic 6; <code>aidm.experiments.validate.MIN_RUNS</code>).</p>')
     fig = _img(F.ablation_grid(metrics, reference=S.PAPER_FULL_MODEL), "Fig. 6-style ablation grid",
                "Fig. 6 style: every variant (x axis) × every fit metric, mean ± SD (posterior for I, bootstrap for D_JS and "
