@@ -110,7 +110,10 @@ def clone(tmp_path_factory):
     (ignored) and a ``PATH`` whose ``aidm`` and ``python`` are this interpreter's."""
     if shutil.which("git") is None:
         pytest.skip("no git binary")
-    tracked = subprocess.run(["git", "ls-files", "-z"], cwd=ROOT, capture_output=True, text=True, check=True).stdout
+    listed = subprocess.run(["git", "ls-files", "-z"], cwd=ROOT, capture_output=True, text=True)
+    if listed.returncode != 0:
+        pytest.skip(f"{ROOT} is not a git checkout")
+    tracked = listed.stdout
     dest = tmp_path_factory.mktemp("clone") / "aidm"
     for name in filter(None, tracked.split("\0")):
         if (ROOT / name).is_file():
