@@ -463,7 +463,8 @@ def _glance(default_rows, variants, metrics) -> str:
         body.append("<tr>" + "".join(f"<td>{c}</td>" for c in cells) + "</tr>")
     counts = Counter("thin" if not v.enough_runs else v.verdict for v in verdicts)
     if verdicts:
-        summary = (f'<p><b>{counts.get("met", 0)} met, {counts.get("MISSED", 0)} missed, {counts.get("thin", 0)} not enough runs</b> '
+        info = f', {counts["info"]} not computable' if counts.get("info") else ""
+        summary = (f'<p><b>{counts.get("met", 0)} met, {counts.get("MISSED", 0)} missed, {counts.get("thin", 0)} not enough runs{info}</b> '
                    f'of the {len(verdicts)} <code>aidm validate</code> items these runs can judge (full model; '
                    '<code>policies-x10</code> for its lateral-incursion items).</p>')
         head = "".join(f"<th>{h}</th>" for h in ("item", "ours", "reference", "tolerance", "verdict"))
