@@ -441,7 +441,9 @@ def _header(results_dir: Path, rows: list[dict]) -> str:
     return '<p class="hdr">' + " · ".join(f"{k} <b>{v}</b>" for k, v in items) + "</p>"
 
 
-VERDICT_CLASSES = {"met": ("met", "met"), "MISSED": ("missed", "missed"), "thin": ("thin", "not enough runs")}
+VERDICT_CLASSES = {"met": ("met", "met"), "MISSED": ("missed", "missed"), "thin": ("thin", "not enough runs"),
+                   "info": ("thin", "not computable")}
+"""verdict -> (CSS class, word) of the panel; "info" is a statistic without a value (its reason in the table)."""
 
 
 def _glance(default_rows, variants, metrics) -> str:
