@@ -294,7 +294,7 @@ def simulate_and_write(setup: ScenarioSetup, repetition: int, out: Path, particl
     }
     run_title = title(setup, repetition, seed_value)
     write_outputs(out, name, {
-        ".parquet": lambda p: trace.to_parquet(p, particles=particles),
+        ".parquet": lambda p: trace.to_parquet(p, particles=particles, plan=True),
         ".png": lambda p: plot_run(trace, p, road=sc.road, log10_rate=setup.params.accumulator.log10_rate,
                                    evidence_threshold=setup.params.accumulator.threshold, title=run_title),
         ".json": lambda p: p.write_text(json.dumps(json_safe(record), indent=2)),
@@ -358,7 +358,7 @@ def print_summary(setup: ScenarioSetup, repetition: int, seed_value: int, row: M
         ("wall time / step, extension", ms(timing["extend"])),
         ("wall time / step, re-plan", ms(timing["replan"])),
         ("total wall time (incl. compile)", fmt(wall, "s", 1)),
-        ("seed", f"{seed_value} (repetition {repetition})"),
+        ("seed (raw)", f"{seed_value} (derived from repetition {repetition})"),
     ]
     for r in rows:
         table.add_row(*r)

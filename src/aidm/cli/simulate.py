@@ -58,14 +58,14 @@ simulate_app = typer.Typer(
 def simulate_front_to_rear(
     speed: float = typer.Option(15.0, help="initial speed v0 of both vehicles, m/s (> 0)"),
     gap: float = typer.Option(1.5, help="bumper-to-bumper time gap, s (> 0)"),
-    seed: int = typer.Option(0, min=0, help="repetition number; the run's seed is derived from (scenario, condition, variant, repetition)"),
+    seed: int = typer.Option(0, "--seed", "--repetition", min=0, help=SEED_HELP),
     variant: Optional[str] = typer.Option(None, help=f"ablation variant: {', '.join(VARIANTS)} or one defined in --config (default: full)"),
     preset: Optional[str] = typer.Option(None, help="parameter preset: published or documented (default: published)"),
     config: Optional[Path] = typer.Option(None, help="TOML file with driver.<section> overrides and variants.<name> tables (see aidm config show)"),
     set_: Optional[list[str]] = typer.Option(None, "--set", help=SET_HELP),
     out: Path = typer.Option(Path("results/simulate"), help="output folder"),
     steps: int = typer.Option(60, min=1, help="number of 0.2 s steps to simulate (60 = the paper's 12 s)"),
-    particles: bool = typer.Option(False, "--particles", help="also store the predicted OV particles and planned ego trajectory per step in the Parquet file"),
+    particles: bool = typer.Option(False, "--particles", help=PARTICLES_HELP),
 ) -> None:
     """Lead vehicle braking at -6 m/s² (docs/scenarios.md); writes <out>/<name>.parquet, .png, .json."""
     from aidm.analysis.front_to_rear import step_timing, summary
@@ -110,7 +110,7 @@ def simulate_front_to_rear(
     out.mkdir(parents=True, exist_ok=True)
     staging = Path(tempfile.mkdtemp(dir=out, prefix=".tmp-"))
     try:
-        trace.to_parquet(staging / f"{name}.parquet", particles=particles)
+        trace.to_parquet(staging / f"{name}.parquet", particles=particles, plan=True)
         title = f"{scenario.name} · v0 {speed:g} m/s, gap {gap:g} s · {preset}/{variant} · repetition {seed} (seed {run_seed_value})"
         plot_run(trace, staging / f"{name}.png", road=scenario.road, log10_rate=params.accumulator.log10_rate,
                  evidence_threshold=params.accumulator.threshold, title=title)
@@ -137,7 +137,7 @@ def simulate_front_to_rear(
         ("wall time / step, extension", ms(timing["extend"])),
         ("wall time / step, re-plan", ms(timing["replan"])),
         ("total wall time (incl. compile)", fmt(wall, "s", 1)),
-        ("seed", f"{run_seed_value} (repetition {seed})"),
+        ("seed (raw)", f"{run_seed_value} (derived from repetition {seed})"),
     ]
     for row in rows:
         table.add_row(*row)
@@ -160,7 +160,7 @@ def _simulate_scenario(command: str, *, variant: str | None = None, speed: float
 @simulate_app.command("lateral-incursion")
 def simulate_lateral_incursion(
     variant: str = typer.Option("medium", help="scenario variant: steep, medium or shallow (docs/scenarios.md)"),
-    seed: int = typer.Option(0, min=0, help=SEED_HELP),
+    seed: int = typer.Option(0, "--seed", "--repetition", min=0, help=SEED_HELP),
     ablation: Optional[str] = typer.Option(None, help=ABLATION_HELP),
     preset: Optional[str] = typer.Option(None, help="parameter preset: published or documented (default: published)"),
     config: Optional[Path] = typer.Option(None, help="TOML file with driver.<section> overrides and variants.<name> tables (see aidm config show)"),
@@ -178,7 +178,7 @@ def simulate_lateral_incursion(
 def simulate_intersection(
     variant: str = typer.Option("rs", help="scenario variant: rs (waits at its stop line, then turns) or rns (turns without stopping)"),
     speed: float = typer.Option(15.5, help="ego initial speed, m/s (> 0; the paper: 14.66, 15.50, 16.33)"),
-    seed: int = typer.Option(0, min=0, help=SEED_HELP),
+    seed: int = typer.Option(0, "--seed", "--repetition", min=0, help=SEED_HELP),
     ablation: Optional[str] = typer.Option(None, help=ABLATION_HELP),
     preset: Optional[str] = typer.Option(None, help="parameter preset: published or documented (default: published)"),
     config: Optional[Path] = typer.Option(None, help="TOML configuration file (as for front-to-rear)"),
@@ -194,7 +194,7 @@ def simulate_intersection(
 
 @simulate_app.command("benign")
 def simulate_benign(
-    seed: int = typer.Option(0, min=0, help=SEED_HELP),
+    seed: int = typer.Option(0, "--seed", "--repetition", min=0, help=SEED_HELP),
     ablation: Optional[str] = typer.Option(None, help=ABLATION_HELP),
     preset: Optional[str] = typer.Option(None, help="parameter preset: published or documented (default: published)"),
     config: Optional[Path] = typer.Option(None, help="TOML configuration file (as for front-to-rear)"),
@@ -211,7 +211,7 @@ def simulate_benign(
 @simulate_app.command(scenarios.FILE_COMMAND, hidden=True)
 def simulate_file(
     path: str = typer.Argument(..., help="scenario TOML file (docs/scenarios.md), or a shipped scenario name"),
-    seed: int = typer.Option(0, min=0, help=SEED_HELP),
+    seed: int = typer.Option(0, "--seed", "--repetition", min=0, help=SEED_HELP),
     ablation: Optional[str] = typer.Option(None, help=ABLATION_HELP),
     preset: Optional[str] = typer.Option(None, help="parameter preset: published or documented (default: published)"),
     config: Optional[Path] = typer.Option(None, help="TOML configuration file (as for front-to-rear)"),
