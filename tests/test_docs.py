@@ -85,7 +85,11 @@ EXAMPLES = _examples()
 
 def _params():
     for path, example, kind, reason in EXAMPLES:
-        ident = f"{path.relative_to(ROOT)}:{example.line}"
+        # the id names the block's first command too, so a run can select blocks by it (.ci/run
+        # leaves out the README's 19-minute reproduction with -k "not aidm-reproduce")
+        first = next((l.strip() for l in str(example.parsed).splitlines() if l.strip() and not l.strip().startswith("#")), "")
+        slug = re.sub(r"[^a-z0-9]+", "-", re.sub(r"^(\.venv/bin/|python -m venv .*&& )", "", first).lower()).strip("-")[:40]
+        ident = f"{path.relative_to(ROOT)}:{example.line}:{slug}"
         marks = []
         if kind == "slow":
             marks = [pytest.mark.slow, pytest.mark.timeout(3600)]
