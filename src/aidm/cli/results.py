@@ -24,10 +24,11 @@ def note_stale(results: Path, action: str) -> None:
 
     store = Store(results)
     scan = store.scan()
-    if scan.damaged:
-        names = "; ".join(f"{p.parent.name}/{p.name} ({why})" for p, why in scan.damaged[:5])
-        more = f"; and {len(scan.damaged) - 5} more" if len(scan.damaged) > 5 else ""
-        print(f"note: {results}: {len(scan.damaged)} damaged file(s) skipped (aidm run recomputes their runs): "
+    skipped = [(p, why) for p, why in scan.damaged if p in scan.unreadable]
+    if skipped:
+        names = "; ".join(f"{p.parent.name}/{p.name} ({why})" for p, why in skipped[:5])
+        more = f"; and {len(skipped) - 5} more" if len(skipped) > 5 else ""
+        print(f"note: {results}: {len(skipped)} damaged file(s) skipped (aidm run recomputes their runs): "
               f"{names}{more}", file=sys.stderr, flush=True)
     stale = store.stale(scan=scan)
     if stale:

@@ -52,7 +52,7 @@ def connect(results: str | Path, *, read_only: bool = True):
     import duckdb
 
     root = Path(results)
-    damaged = {str(p) for p, _ in Store(root).scan().damaged}
+    damaged = {str(p) for p in Store(root).scan().unreadable}
     con = duckdb.connect(":memory:")
     summaries = [f for f in _data_files(root / "summaries") if f not in damaged]
     runs = [f for f in _data_files(root / "runs") if f not in damaged]

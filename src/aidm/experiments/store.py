@@ -170,6 +170,9 @@ class StoreScan:
 
     rows: dict[str, tuple[str | None, str, str | None]] = field(default_factory=dict)
     damaged: list[tuple[Path, str]] = field(default_factory=list)
+    unreadable: set[Path] = field(default_factory=set)
+    """The damaged files that do not read at all (readers skip these; a sweep sets aside every
+    damaged file, also a readable summary that is not one row named by its run key)."""
 
     def damaged_notice(self, root: str | os.PathLike) -> str:
         names = [f"{p.parent.name}/{p.name} ({why})" for p, why in self.damaged[:MAX_NAMED]]
@@ -394,7 +397,9 @@ class Store:
             spath, tpath = self.summary_path(key), self.trace_path(key)
             problem = parquet_problem(spath, whole=True)
             row: dict[str, Any] = {}
-            if problem is None:
+            if problem is not None:
+                out.unreadable.add(spath)
+            else:
                 table = pq.read_table(spath)
                 row = table.slice(0, 1).to_pylist()[0] if table.num_rows == 1 else {}
                 if table.num_rows != 1:
@@ -410,6 +415,7 @@ class Store:
                 tproblem = parquet_problem(tpath)
                 if tproblem is not None:
                     out.damaged.append((tpath, tproblem))
+                    out.unreadable.add(tpath)
                     out.damaged.append((spath, "summary of a damaged trace"))
                     continue
             out.rows[key] = (row.get("model_fingerprint"), row.get("run_id") or key, row.get("status"))

@@ -91,7 +91,7 @@ def summary_files(results_dir: str | os.PathLike) -> list[Path]:
     """The finished summary files (hidden temporary files of writers in progress are skipped,
     and so are damaged files, ``aidm.experiments.store.Store.scan``: never read as data)."""
     folder = Path(results_dir) / "summaries"
-    damaged = {p for p, _ in Store(results_dir).scan().damaged}
+    damaged = Store(results_dir).scan().unreadable
     return sorted(p for p in folder.glob("*.parquet") if not p.name.startswith(".") and p not in damaged)
 
 
