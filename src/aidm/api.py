@@ -673,7 +673,7 @@ class HumanDriver:
         driver, state = self._driver, self._state
         if self._retarget:
             particles = driver._initial(driver.num, jnp.asarray(obs, dtype=jnp.float64), _fold_in()(self._key, _ATTEND_KEY + k))
-            state = state._replace(particles=particles, t=jnp.zeros_like(state.t))
+            state = state._replace(particles=(particles,), t=jnp.zeros_like(state.t))
             self._retarget = False
         t0 = time.perf_counter()
         action, self._state, info = driver.step(state, obs, _fold_in()(self._key, k))

@@ -1,8 +1,11 @@
 """The driver as an actor: ``init(observation, key) -> DriverState`` and
 ``step(state, observation, key) -> (action, DriverState, StepInfo)``.
 
-The driver sees only observations (the 12-vector of ``aidm.agent.layout``) and what the
-scenario hands it: the road and the other vehicle's norms. Per step (docs/model.md §6.3):
+The driver sees only observations (the 12-vector of ``aidm.agent.layout``, or one per
+other-vehicle slot, (K, 12)) and what the scenario hands it: the road and the other vehicles'
+norms. K (``n_others``) is static per compiled driver; every slot has its own belief filter,
+looming perception and prediction tournament, and the slots' conflict terms are combined in the
+one shared EFE (docs/model.md §7). Per step (docs/model.md §6.3):
 1. belief update with the action executed at t-1 (skipped at t = 0, where the belief is built
    from the first observation);
 2. one prediction set for the horizon (tournament, noise x ``noise_pred_fac``) and one sampled
@@ -30,6 +33,7 @@ from aidm.agent.bundle import numeric, static_key
 from aidm.agent.epistemic import epistemic_per_step
 from aidm.agent.norms import make_normative_probability
 from aidm.agent.params import DriverParams
+from aidm.agent.layout import MAX_OTHERS
 from aidm.agent.pedals import pedal_step, project
 from aidm.agent.perception import planning_sds
 from aidm.agent.planner import make_cem
@@ -43,7 +47,7 @@ class DriverState(NamedTuple):
     """Internal state of the driver (all JAX arrays)."""
 
     t: jnp.ndarray  # () int, step index
-    particles: jnp.ndarray  # (N, 12) belief particles
+    particles: tuple  # K x (N, 12) belief particles, one array per other-vehicle slot
     policy: jnp.ndarray  # (H, 2) plan whose first action was applied last
     applied_accel: jnp.ndarray  # () acceleration applied over the last step [m/s^2]
     neutral_count: jnp.ndarray  # () consecutive steps held at a_neutral
@@ -60,12 +64,17 @@ class StepInfo(NamedTuple):
     replanned: bool
     components_reference: np.ndarray  # (8,) extended reference plan
     components_executed: np.ndarray  # (8,) plan actually followed
-    belief_mean: np.ndarray  # (12,)
-    belief_sd: np.ndarray  # (12,)
-    predicted_ov_xy: np.ndarray  # (H, N, 2) predicted OV centre positions
+    belief_mean: np.ndarray  # (12,) of slot 0 (the one other vehicle when K = 1)
+    belief_sd: np.ndarray  # (12,) of slot 0
+    predicted_ov_xy: np.ndarray  # (H, N, 2) predicted centre positions of slot 0's vehicle
     planned_ego: np.ndarray  # (H, 5) planned ego states
     policy: np.ndarray  # (H, 2)
-    particles: np.ndarray  # (N, 12) belief particles after the update
+    particles: np.ndarray  # (N, 12) slot 0's belief particles after the update
+    belief_mean_all: np.ndarray | None = None  # (K, 12) every slot's
+    belief_sd_all: np.ndarray | None = None  # (K, 12)
+    predicted_xy_all: np.ndarray | None = None  # (K, H, N, 2)
+    particles_all: np.ndarray | None = None  # (K, N, 12)
+    active: np.ndarray | None = None  # (K,) bool, the slots that held a vehicle this step
 
 
 _CACHE: dict = {}
@@ -75,13 +84,33 @@ def _n_elite(params: DriverParams) -> int:
     return max(1, int(round(params.planner.elite_fraction * params.planner.n_policies)))
 
 
-def _compiled(params: DriverParams, road, norms, dt: float):
+def _compiled(params: DriverParams, road, slot_norms: tuple, dt: float):
     """Compiled step functions, cached per static configuration (floats are traced arguments,
-    so runs that differ only in float parameters share one compilation)."""
-    key = (static_key(params, exclude=accumulator.HOST_SIDE_SECTIONS), _n_elite(params), road, norms, dt)
+    so runs that differ only in float parameters share one compilation). ``slot_norms``: one
+    norm tuple per other-vehicle slot."""
+    key = (static_key(params, exclude=accumulator.HOST_SIDE_SECTIONS), _n_elite(params), road, slot_norms, dt)
     if key not in _CACHE:
-        _CACHE[key] = _build(params, road, norms, dt)
+        _CACHE[key] = _build(params, road, slot_norms, dt)
     return _CACHE[key]
+
+
+def slot_norms_of(norms, n_others: int) -> tuple:
+    """One norm tuple per slot: ``norms`` is one vehicle's norms (every slot expects them) or,
+    with ``n_others`` > 1, a sequence of ``n_others`` norm sequences (slot k expects the k-th)."""
+    if isinstance(n_others, bool) or not isinstance(n_others, int) or not 1 <= n_others <= MAX_OTHERS:
+        raise ValueError(f"n_others must be an integer in 1..{MAX_OTHERS}, got {n_others!r}")
+    norms = tuple(norms)
+    if n_others > 1 and len(norms) == n_others and all(isinstance(x, (tuple, list)) for x in norms):
+        return tuple(tuple(x) for x in norms)
+    if any(isinstance(x, (tuple, list)) for x in norms):
+        raise ValueError(f"per-slot norms need one norm sequence per slot ({n_others}), got {len(norms)}")
+    return (norms,) * n_others
+
+
+def slot_key(key, k: int):
+    """The key of slot k from a stage's key: the key itself for slot 0 (so one slot draws the
+    one-vehicle driver's numbers), ``fold_in(key, k)`` for the others."""
+    return key if k == 0 else jax.random.fold_in(key, k)
 
 
 class ModelParts(NamedTuple):
@@ -109,15 +138,21 @@ def model_parts(params: DriverParams, road, norms, dt: float) -> ModelParts:
         pragmatic=make_pragmatic(
             dt, road, pr.inverse_tau_one_sided, pr.effort_total_acceleration, pr.lane_change_bookkeeping,
             pr.heading_penalty, pr.collision_running_min, pr.severity_form, pr.aborted_min_steps, pr.linger_free_steps,
-            pr.collision_geometry,
+            pr.collision_geometry, pr.others_conflict_combination, pr.others_safety_combination,
         ),
     )
 
 
-def _build(params: DriverParams, road, norms, dt: float):
+def _build(params: DriverParams, road, slot_norms: tuple, dt: float):
+    """The compiled stages for K = len(slot_norms) other-vehicle slots. Per-slot work is a
+    Python loop over the slots (K is small and static, and each slot may expect other norms,
+    so its tournament is another function); with K = 1 the traced program is the one-vehicle
+    driver's exactly (no masks, no combinations, the same keys)."""
     pl = params.planner
     n, horizon = params.belief.n_particles, params.prediction.horizon
-    _, predict, update, pragmatic = model_parts(params, road, norms, dt)
+    n_slots = len(slot_norms)
+    parts = [model_parts(params, road, nm, dt) for nm in slot_norms]
+    pragmatic = parts[0].pragmatic  # the road's preferences: the same for every slot
     n_elite = _n_elite(params)
     cem_extend = make_cem(pl.n_policies, n_elite, pl.iterations_extend, pl.elite_statistics)
     cem_replan = make_cem(pl.n_policies, n_elite, pl.iterations_replan, pl.elite_statistics)
@@ -132,27 +167,40 @@ def _build(params: DriverParams, road, norms, dt: float):
     def init_sd(num, steps):
         return jnp.broadcast_to(jnp.stack([num.planner.a_sd_init, num.planner.w_sd_init]), (steps, 2))
 
+    def slot_obs(obs, k):
+        """Slot k's 12-vector of the observation: (12,) with one slot, else row k of (K, 12)."""
+        return obs if n_slots == 1 else obs[k]
+
     # Three compiled stages called in sequence from the host: XLA's compile time grows faster
     # than linearly with module size (one fused module took ~4x the sum of its parts), and the
     # extra dispatches cost microseconds against a step of tens of milliseconds.
     @jax.jit
-    def believe(num, st, obs, key):
-        updated, diag = update(num, st.particles, obs, st.prev_action, key)
-        particles = jnp.where(st.t == 0, st.particles, updated)
-        return particles, diag["ess"]
+    def believe(num, st, obs, key, fresh=None):
+        """Every slot's belief update; ``fresh`` (K,) bool: slots whose belief was just built
+        from this observation (a vehicle that entered a padded slot), left as they are."""
+        out, ess = [], []
+        for k in range(n_slots):
+            updated, diag = parts[k].update(num, st.particles[k], slot_obs(obs, k), st.prev_action, slot_key(key, k))
+            keep = st.t == 0 if fresh is None else (st.t == 0) | fresh[k]
+            out.append(jnp.where(keep, st.particles[k], updated))
+            ess.append(diag["ess"])
+        return tuple(out), tuple(ess)
 
     @jax.jit
-    def foresee(num, st, particles, key):
+    def foresee(num, st, particles, key, active=None):
         k_pred, k_ov, k_ego = jax.random.split(key, 3)
-        ego0 = particles[:, L.EGO].mean(axis=0)
-        ov_pred = predict(num, particles[:, L.OV], k_pred)
+        ego0 = particles[0][:, L.EGO].mean(axis=0)  # the ego part is the same in every slot
         sd = planning_sds(num)
-        ov_obs = ov_pred + jax.random.normal(k_ov, ov_pred.shape) * sd[L.OV]
+        ov_pred = tuple(parts[k].predict(num, particles[k][:, L.OV], slot_key(k_pred, k)) for k in range(n_slots))
+        ov_obs = tuple(p + jax.random.normal(slot_key(k_ov, k), p.shape) * sd[L.OV] for k, p in enumerate(ov_pred))
         ego_noise = jax.random.normal(k_ego, (horizon, n, 5)) * sd[L.EGO]
-        epistemic = epistemic_per_step(ov_pred, ov_obs, sd[L.OV], ego_noise, sd[L.EGO]).sum()
+        epistemic = epistemic_per_step(ov_pred, ov_obs, sd[L.OV], ego_noise, sd[L.EGO], active).sum()
         ctx = {"ego0": ego0, "ego_noise": ego_noise, "ov_obs": ov_obs, "desired_speed": st.desired_speed, "epistemic": epistemic,
-               "shared": shared_terms(ov_obs, ego_noise)}
-        summary = {"belief_mean": particles.mean(axis=0), "belief_sd": particles.std(axis=0), "predicted_ov_xy": ov_pred[..., :2]}
+               "shared": tuple(shared_terms(o, ego_noise) for o in ov_obs)}
+        if active is not None:
+            ctx["active"] = active
+        summary = {"belief_mean": tuple(p.mean(axis=0) for p in particles), "belief_sd": tuple(p.std(axis=0) for p in particles),
+                   "predicted_ov_xy": tuple(p[..., :2] for p in ov_pred)}
         return ctx, summary
 
     @jax.jit
@@ -178,10 +226,10 @@ def _build(params: DriverParams, road, norms, dt: float):
         pol = jnp.concatenate([prefix, last], axis=0)
         return pol, comp, ego_rollout(num, dt, ctx["ego0"], pol[None])[0]
 
-    def prepare(num, st, obs, key):
+    def prepare(num, st, obs, key, active=None, fresh=None):
         k_upd, k_pred, k_ext = jax.random.split(key, 3)
-        particles, ess = believe(num, st, obs, k_upd)
-        ctx, summary = foresee(num, st, particles, k_pred)
+        particles, ess = believe(num, st, obs, k_upd, fresh)
+        ctx, summary = foresee(num, st, particles, k_pred, active)
         pol, comp, planned = extend(num, st, ctx, k_ext)
         summary = {**summary, "planned_ego": planned, "ess": ess}
         return particles, ctx, pol, comp, summary
@@ -209,36 +257,71 @@ def _build(params: DriverParams, road, norms, dt: float):
 
 
 class Driver:
-    """Active-inference driver for one road and one set of OV norms."""
+    """Active-inference driver for one road and K = ``n_others`` other-vehicle slots.
 
-    def __init__(self, params: DriverParams, road, norms, dt: float = 0.2):
+    ``norms``: the norms every slot's vehicle is expected to follow, or (K > 1) one norm
+    sequence per slot. Observations are (12,) with one slot and (K, 12) with K (row k: the
+    ego part and slot k's vehicle, layout of ``aidm.agent.layout``). ``step(..., active=...)``
+    (K,) bool marks the slots holding a vehicle this step; a padded slot's row is ignored
+    (its conflict and epistemic terms are masked to 0), and a slot that becomes active has its
+    belief built from that step's observation.
+    """
+
+    def __init__(self, params: DriverParams, road, norms, dt: float = 0.2, n_others: int = 1):
         self.params = params
         self.road = road
+        self.n_others = n_others
+        self.slot_norms = slot_norms_of(norms, n_others)
         self.norms = tuple(norms)
         self.dt = float(dt)
         self.num = numeric(params)
-        self._prepare, self._replan, self._initial, self._next_count = _compiled(params, road, self.norms, self.dt)
+        self._prepare, self._replan, self._initial, self._next_count = _compiled(params, road, self.slot_norms, self.dt)
         self._rate_log10 = params.accumulator.log10_rate
         self.components = COMPONENTS
 
-    def init(self, observation, key) -> DriverState:
+    def _observation(self, observation):
         obs = jnp.asarray(observation, dtype=jnp.float64)
+        want = (L.DIM,) if self.n_others == 1 else (self.n_others, L.DIM)
+        if obs.shape != want:
+            raise ValueError(f"observation must have shape {want} for {self.n_others} other-vehicle slot(s), got {obs.shape}")
+        return obs
+
+    def _slot(self, obs, k):
+        return obs if self.n_others == 1 else obs[k]
+
+    def initial_slot(self, observation_row, key):
+        """(N, 12) belief particles of one slot built from its 12-vector ``observation_row``."""
+        return self._initial(self.num, jnp.asarray(observation_row, dtype=jnp.float64), key)
+
+    def init(self, observation, key, active=None) -> DriverState:
+        obs = self._observation(observation)
         p = self.params
+        particles = tuple(self._initial(self.num, self._slot(obs, k), slot_key(key, k)) for k in range(self.n_others))
         return DriverState(
             t=jnp.asarray(0, dtype=jnp.int64),
-            particles=self._initial(self.num, obs, key),
+            particles=particles,
             policy=jnp.zeros((p.prediction.horizon, 2)),
             applied_accel=jnp.asarray(0.0, dtype=jnp.float64),
             neutral_count=jnp.asarray(0, dtype=jnp.int64),
             evidence=jnp.asarray(0.0, dtype=jnp.float64),
-            desired_speed=jnp.asarray(float(obs[L.EGO_V]) + p.preferences.speed_offset),
+            desired_speed=jnp.asarray(float(obs[..., L.EGO_V].reshape(-1)[0]) + p.preferences.speed_offset),
             prev_action=jnp.zeros(2),
         )
 
-    def step(self, state: DriverState, observation, key):
-        obs = jnp.asarray(observation, dtype=jnp.float64)
+    def step(self, state: DriverState, observation, key, active=None, fresh=None):
+        """One step. ``active`` (K,) bool (None: every slot; only with K > 1); ``fresh`` (K,)
+        bool: slots whose particles the caller has just rebuilt (``initial_slot``) from this
+        observation, so they are not updated again this step."""
+        obs = self._observation(observation)
+        if self.n_others == 1:
+            if active is not None and not bool(np.all(active)) or fresh is not None and bool(np.any(fresh)):
+                raise ValueError("a one-slot driver has no padded slot: its one vehicle is always active")
+            active = fresh = None
+        else:
+            active = jnp.ones(self.n_others, bool) if active is None else jnp.asarray(active, dtype=bool)
+            fresh = jnp.zeros(self.n_others, bool) if fresh is None else jnp.asarray(fresh, dtype=bool)
         k_prep, k_replan = jax.random.split(key)
-        particles, ctx, pol, comp_ref, summary = self._prepare(self.num, state, obs, k_prep)
+        particles, ctx, pol, comp_ref, summary = self._prepare(self.num, state, obs, k_prep, active, fresh)
         comp_ref = np.asarray(comp_ref)
         eps = accumulator.surprise(comp_ref)
         acc = self.params.accumulator
@@ -261,17 +344,25 @@ class Driver:
             desired_speed=state.desired_speed,
             prev_action=action,
         )
+        host = lambda xs: [np.asarray(x) for x in xs]  # noqa: E731
+        bm, bs, pred, parts = host(summary["belief_mean"]), host(summary["belief_sd"]), host(summary["predicted_ov_xy"]), host(particles)
+        stack = (lambda xs: xs[0][None]) if self.n_others == 1 else np.stack  # noqa: E731  (a view when K = 1)
         info = StepInfo(
             surprise=eps,
             evidence=evidence,
             replanned=replanned,
             components_reference=comp_ref,
             components_executed=comp_exec,
-            belief_mean=np.asarray(summary["belief_mean"]),
-            belief_sd=np.asarray(summary["belief_sd"]),
-            predicted_ov_xy=np.asarray(summary["predicted_ov_xy"]),
+            belief_mean=bm[0],
+            belief_sd=bs[0],
+            predicted_ov_xy=pred[0],
             planned_ego=np.asarray(planned_ego),
             policy=np.asarray(pol),
-            particles=np.asarray(particles),
+            particles=parts[0],
+            belief_mean_all=stack(bm),
+            belief_sd_all=stack(bs),
+            predicted_xy_all=stack(pred),
+            particles_all=stack(parts),
+            active=np.ones(1, bool) if active is None else np.asarray(active),
         )
         return np.asarray(action), new_state, info

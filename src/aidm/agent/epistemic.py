@@ -18,6 +18,8 @@ from __future__ import annotations
 import jax.numpy as jnp
 from jax.scipy.special import logsumexp
 
+from aidm.agent.layout import per_vehicle
+
 
 def _log_gauss(diff, sd):
     return -0.5 * jnp.sum((diff / sd) ** 2, axis=-1) - jnp.sum(jnp.log(sd)) - 0.5 * diff.shape[-1] * jnp.log(2 * jnp.pi)
@@ -42,12 +44,23 @@ def estimator_full(states, obs, sd):
     return -mixture.mean(axis=1) - _entropy(sd)
 
 
-def epistemic_per_step(ov_states, ov_obs, ov_sd, ego_noise, ego_sd):
+def epistemic_per_step(ov_states, ov_obs, ov_sd, ego_noise, ego_sd, active=None):
     """(H,) estimator with the degenerate ego factor taken out of the N x N sum.
 
-    ov_states, ov_obs: (H, N, 7); ov_sd: (7,); ego_noise: (H, N, 5) the ego observation
-    noise draws; ego_sd: (5,).
+    ov_states, ov_obs: (H, N, 7), or tuples of K of them (one per other-vehicle slot); ov_sd:
+    (7,); ego_noise: (H, N, 5) the ego observation noise draws; ego_sd: (5,); active: (K,)
+    bool or None (every slot active).
+
+    With K slots the OV parts add up: the belief factorises over the other vehicles and each
+    is observed through its own channels, so the information gain of the joint observation
+    is the sum of the per-vehicle gains (mutual information of independent pairs adds); an
+    inactive slot adds 0. The ego factor is counted once.
     """
-    ov_part = estimator_full(ov_states, ov_obs, ov_sd)
+    parts = [estimator_full(s, o, ov_sd) for s, o in zip(per_vehicle(ov_states), per_vehicle(ov_obs))]
+    if active is not None:
+        parts = [jnp.where(active[k], p, 0.0) for k, p in enumerate(parts)]
+    ov_part = parts[0]
+    for p in parts[1:]:
+        ov_part = ov_part + p
     ego_log_p = _log_gauss(ego_noise, ego_sd)  # (H, N)
     return ov_part - ego_log_p.mean(axis=1) - _entropy(ego_sd)

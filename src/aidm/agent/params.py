@@ -130,6 +130,12 @@ class PreferenceParams(StrictModel):
     safety_factor: float = param(0.5, "-", "SI/Code via TrackB", "safety penalty = this x g_C x severity", ge=0)
     a_ov_min: float = param(-8.0, "m/s^2", "Code lookup saturates here (Review; docs/model.md §4.11)", "worst-case OV deceleration in p_safe", lt=0)
     ego_max_brake: float = param(8.0, "m/s^2", "Code (a_max)", "ego braking capability in p_safe", gt=0)
+    others_conflict_combination: Literal["min", "sum"] = param(
+        "min", "-", "SI Eq. 47 (min over the other agents nu)",
+        "how the collision/inverse-tau terms of several other vehicles combine per step and particle: 'min' (the worst vehicle) or 'sum'")
+    others_safety_combination: Literal["min", "sum"] = param(
+        "min", "-", "our choice (the sources have one other vehicle; docs/model_choices.md)",
+        "how the safety terms of several other vehicles combine per step and particle: 'min' (the worst vehicle) or 'sum'")
 
 
 class PlannerParams(StrictModel):

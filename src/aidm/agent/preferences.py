@@ -7,7 +7,9 @@ each summed over the horizon and averaged (unweighted) over the particles.
 
 Inputs shared by all policies (``ctx``, computed once per time step):
   ego0 (5,) believed ego state; a_prev, pedal count (scalars); desired_speed [m/s];
-  ov_obs (H, N, 7) sampled planning-layout observations of the predicted OV;
+  ov_obs (H, N, 7) sampled planning-layout observations of the predicted OV, or a tuple of
+  K of them, one per other-vehicle slot (their conflict terms combine per step and particle,
+  ``COMBINATIONS``), with active (K,) bool masking padded slots;
   ego_noise (H, N, 5) observation noise added to every policy's ego roll-out (common random
   numbers, so policy comparisons are not blurred by noise).
 Policies are (M, H, 2) ``a [m/s^2], omega [rad/s]`` already pedal-projected.
@@ -24,6 +26,7 @@ import math
 import jax
 import jax.numpy as jnp
 
+from aidm.agent.layout import per_vehicle
 from aidm.agent.perception import looming
 from aidm.fastmath import REFERENCE_PATHS, running_min_mean_sum, sincos
 from aidm.world.vehicle import bicycle_step, lateral_acceleration, side_slip
@@ -137,11 +140,44 @@ def shared_terms(ov_obs, ego_noise):
             "v_noise_mean": v_noise.mean(-1), "v_noise_sq_mean": (v_noise * v_noise).mean(-1)}
 
 
+COMBINATIONS = ("min", "sum")
+"""How the conflict terms of several other vehicles combine per (step, policy, particle)
+(``preferences.others_conflict_combination`` / ``others_safety_combination``): ``min`` keeps the
+worst vehicle's log-preference (SI Eq. 47's min over the agents nu), ``sum`` adds them."""
+
+
+def _combine(values, active, rule: str):
+    """Combine per-slot (T, M, N) log-preferences (each <= 0) into one (T, M, N).
+
+    ``active`` (K,) bool or None (every slot active): an inactive (padded) slot contributes 0,
+    the identity of both rules on values <= 0, so it costs nothing. One slot is returned
+    untouched (no select, no min: the one-vehicle program exactly).
+    """
+    if len(values) == 1 and active is None:
+        return values[0]
+    if active is not None:
+        values = [jnp.where(active[k], v, 0.0) for k, v in enumerate(values)]
+    out = values[0]
+    for v in values[1:]:
+        out = jnp.minimum(out, v) if rule == "min" else out + v
+    return out
+
+
 def make_pragmatic(dt: float, road, one_sided: bool,
                    effort_total: bool, bookkeeping: bool, heading_penalty: bool, running_min: bool,
                    severity_form: str, aborted_min_steps: int, linger_free_steps: int,
-                   collision_geometry: str = "heading-aware"):
-    """Build the pragmatic-value function for a road (``aidm.world.road.StraightRoad``, static)."""
+                   collision_geometry: str = "heading-aware", conflict_combination: str = "min",
+                   safety_combination: str = "min"):
+    """Build the pragmatic-value function for a road (``aidm.world.road.StraightRoad``, static).
+
+    ``ctx["ov_obs"]`` / ``ctx["shared"]`` hold one other vehicle's (H, N, 7) observations /
+    shared terms, or a tuple of K of them (one per slot, K static); ``ctx["active"]`` (K,) bool,
+    optional, masks padded slots (they cost nothing). The K slots' conflict terms combine by
+    ``conflict_combination`` / ``safety_combination`` (``COMBINATIONS``).
+    """
+    for rule in (conflict_combination, safety_combination):
+        if rule not in COMBINATIONS:
+            raise ValueError(f"unknown combination over the other vehicles {rule!r}; choose one of {', '.join(COMBINATIONS)}")
     c_np, d_np = road.lane_arrays()
     lanes = (jnp.asarray(c_np), jnp.asarray(d_np), road.lane_width)
     edge_right, edge_left = road.edge_right_y, road.edge_left_y
@@ -170,14 +206,67 @@ def make_pragmatic(dt: float, road, one_sided: bool,
         (count, lane_before), cost = jax.lax.scan(body, (count, lane_before), (straddle.T, lane.T), unroll=5)
         return cost.T, count, lane_before
 
-    def segment(num, desired_speed, noise, shared, ego, actions, carry, ego_tm):
+    def conflict_terms(num, sh, cos_e, sin_e, ex, ey, ev, a_e):
+        """Collision-and-inverse-tau term and safety term of one other vehicle, each (T, M, N).
+
+        ``sh``: that vehicle's ``shared_terms`` (T, N); cos_e, sin_e, ex, ey, ev: the observed
+        ego heading, position and speed (T, M, N) (the policies' roll-outs plus the shared ego
+        noise); a_e: the policies' braking min(a, 0) (T, M, 1) [m/s^2].
+        """
+        pr, vp = num.preferences, num.vehicle
+        row = lambda name: sh[name][:, None]  # noqa: E731  (T, 1, N)
+        cos_o, sin_o = row("cos_ov"), row("sin_ov")
+        dx, dy = row("ov_x") - ex, row("ov_y") - ey
+        lon = dx * cos_e + dy * sin_e
+        lat = dy * cos_e - dx * sin_e
+        rel = cos_o * cos_e + sin_o * sin_e  # cos(theta_o - theta_e)
+        v_o = row("ov_v")
+        v_c = ev - v_o * rel
+        length = vp.lf + vp.lr
+        d = vp.width
+        box = pr.collision_box_factor
+        if collision_geometry == "heading-aware":
+            # Half extents of the OV's box along the ego's lateral and longitudinal axes; for
+            # aligned or opposing vehicles (|cos| = 1) they are d/2 and L/2, the code's box.
+            sin_rel = jnp.abs(sin_o * cos_e - cos_o * sin_e)
+            abs_rel = jnp.abs(rel)
+            half_lat = 0.5 * d + 0.5 * (length * sin_rel + d * abs_rel)
+            half_lon = 0.5 * length + 0.5 * (length * abs_rel + d * sin_rel)
+        else:
+            half_lat, half_lon = d, length
+        collide = (jnp.abs(lat) <= box * half_lat) & (jnp.abs(lon) <= box * half_lon)
+        if severity_form == "code":
+            rel_speed = jnp.abs(ev * cos_e - v_o * cos_o)
+        else:
+            # SI Eq. 48 is unfloored; floored at 0 so no component can exceed 0 (our choice).
+            rel_speed = jnp.maximum(ev - v_o * rel, 0.0)
+        sev = pr.severity_floor + (1 - pr.severity_floor) * rel_speed / pr.severity_ref_speed
+        in_path = (lon > 0) & (jnp.abs(lat) < pr.conflict_gate_widths * half_lat)
+        phi, dphi, _ = looming(lon, v_c, 0.0, d)
+        inv_tau = dphi / phi
+        if one_sided:
+            inv_tau = jnp.maximum(inv_tau, pr.inverse_tau_mean)
+        tau_term = -0.5 * ((inv_tau - pr.inverse_tau_mean) / pr.inverse_tau_sd) ** 2
+        f_coll = jnp.where(collide, pr.g_collision * sev, jnp.where(in_path, tau_term, 0.0))  # (T, M, N)
+        brake_ok = (lon >= length) & (jnp.abs(lat) <= box * d) & (rel > 0)
+        a_test = jnp.minimum(row("ov_a"), pr.a_ov_min)
+        v_ov_lon = v_o * rel
+        v_react = ev + a_e * pr.t_react
+        d_react = lon - v_ov_lon**2 / (2 * a_test) - ev * pr.t_react - 0.5 * a_e * pr.t_react**2
+        room = jnp.maximum(d_react - box * length, 0.0)
+        unsafe = jnp.maximum(v_react, 0.0) ** 2 > 2 * pr.ego_max_brake * room
+        safety = jnp.where(brake_ok & unsafe, pr.safety_factor * pr.g_collision * sev, 0.0)
+        return f_coll, safety
+
+    def segment(num, desired_speed, noise, shared, ego, actions, carry, ego_tm, active=None):
         """Component sums over a segment of T consecutive steps.
 
         ego (M, T, 5) states after each action and ego_tm their step-major components
         each (T, M) (``ego_rollout(..., step_major=True)``), actions (M, T, 2), noise (T, N, 5)
         the shared ego-observation noise of those steps, ``shared`` the policy-independent terms
-        of the steps' shared draws, the OV observation included (``shared_terms``), carry from
-        ``initial_carry`` or a previous segment. Returns ((M, 7) sums, carry).
+        of the steps' shared draws, the OV observation included (``shared_terms``), a tuple of
+        one dict per other-vehicle slot, ``active`` (K,) bool or None (every slot active), carry
+        from ``initial_carry`` or a previous segment. Returns ((M, 7) sums, carry).
         """
         pr, vp = num.preferences, num.vehicle
         cm_in, count_in, lane_in = carry
@@ -190,7 +279,7 @@ def make_pragmatic(dt: float, road, one_sided: bool,
             speed = (-0.5 * ((v_obs - desired_speed) / pr.speed_sd) ** 2).mean(-1).sum(-1)
         else:
             dv = ego[..., 4] - desired_speed  # (M, T)
-            sq = dv * dv + 2.0 * dv * shared["v_noise_mean"] + shared["v_noise_sq_mean"]
+            sq = dv * dv + 2.0 * dv * shared[0]["v_noise_mean"] + shared[0]["v_noise_sq_mean"]
             speed = (-0.5 * sq / pr.speed_sd**2).sum(-1)
 
         a_long = jnp.where(a > 0, pr.positive_accel_factor * a, a)
@@ -225,66 +314,31 @@ def make_pragmatic(dt: float, road, one_sided: bool,
         # and per (step, particle) and combined by the angle-sum identities (exact), so the
         # (T, M, N) work is arithmetic plus one arctan.
         col = lambda name: ego_tm[name][..., None]  # noqa: E731  (T, M, 1)
-        row = lambda name: shared[name][:, None]  # noqa: E731  (T, 1, N)
+        noise_row = lambda name: shared[0][name][:, None]  # noqa: E731  (T, 1, N), ego noise: the same in every slot
         if REFERENCE_PATHS:
             th_e = jnp.swapaxes(ego, 0, 1)[..., 2, None] + noise[:, None, :, 2]
             cos_e, sin_e = jnp.cos(th_e), jnp.sin(th_e)
         else:
             s_p, c_p = col("sin"), col("cos")
-            c_n, s_n = row("cos_noise"), row("sin_noise")
+            c_n, s_n = noise_row("cos_noise"), noise_row("sin_noise")
             cos_e = c_p * c_n - s_p * s_n
             sin_e = s_p * c_n + c_p * s_n
-        ex = col("x") + row("noise_x")
-        ey = col("y") + row("noise_y")
-        ev = col("v") + row("noise_v")
-        cos_o, sin_o = row("cos_ov"), row("sin_ov")
-        dx, dy = row("ov_x") - ex, row("ov_y") - ey
-        lon = dx * cos_e + dy * sin_e
-        lat = dy * cos_e - dx * sin_e
-        rel = cos_o * cos_e + sin_o * sin_e  # cos(theta_o - theta_e)
-        v_o = row("ov_v")
-        v_c = ev - v_o * rel
-        length = vp.lf + vp.lr
-        d = vp.width
-        box = pr.collision_box_factor
-        if collision_geometry == "heading-aware":
-            # Half extents of the OV's box along the ego's lateral and longitudinal axes; for
-            # aligned or opposing vehicles (|cos| = 1) they are d/2 and L/2, the code's box.
-            sin_rel = jnp.abs(sin_o * cos_e - cos_o * sin_e)
-            abs_rel = jnp.abs(rel)
-            half_lat = 0.5 * d + 0.5 * (length * sin_rel + d * abs_rel)
-            half_lon = 0.5 * length + 0.5 * (length * abs_rel + d * sin_rel)
-        else:
-            half_lat, half_lon = d, length
-        collide = (jnp.abs(lat) <= box * half_lat) & (jnp.abs(lon) <= box * half_lon)
-        if severity_form == "code":
-            rel_speed = jnp.abs(ev * cos_e - v_o * cos_o)
-        else:
-            # SI Eq. 48 is unfloored; floored at 0 so no component can exceed 0 (our choice).
-            rel_speed = jnp.maximum(ev - v_o * rel, 0.0)
-        sev = pr.severity_floor + (1 - pr.severity_floor) * rel_speed / pr.severity_ref_speed
-        in_path = (lon > 0) & (jnp.abs(lat) < pr.conflict_gate_widths * half_lat)
-        phi, dphi, _ = looming(lon, v_c, 0.0, d)
-        inv_tau = dphi / phi
-        if one_sided:
-            inv_tau = jnp.maximum(inv_tau, pr.inverse_tau_mean)
-        tau_term = -0.5 * ((inv_tau - pr.inverse_tau_mean) / pr.inverse_tau_sd) ** 2
-        f_coll = jnp.where(collide, pr.g_collision * sev, jnp.where(in_path, tau_term, 0.0))  # (T, M, N)
+        ex = col("x") + noise_row("noise_x")
+        ey = col("y") + noise_row("noise_y")
+        ev = col("v") + noise_row("noise_v")
+        a_e = jnp.minimum(a, 0.0).T[..., None]  # (T, M, 1)
+        # One (f_coll, safety) pair (T, M, N) per other-vehicle slot on the shared ego roll-out,
+        # combined per (step, policy, particle) before the running minimum (SI Eq. 47's min over
+        # the agents nu). Particle n of every slot is one joint sample of the factorised belief.
+        # With one slot nothing is combined or masked: the one-vehicle program exactly.
+        terms = [conflict_terms(num, sh, cos_e, sin_e, ex, ey, ev, a_e) for sh in shared]
+        f_coll = _combine([f for f, _ in terms], active, conflict_combination)
+        safety = _combine([sf for _, sf in terms], active, safety_combination)
         cm_out = cm_in
         if running_min:
             coll_sum, cm_out = running_min_mean_sum(f_coll, cm_in)
         else:
             coll_sum = f_coll.mean(-1).sum(0)
-
-        brake_ok = (lon >= length) & (jnp.abs(lat) <= box * d) & (rel > 0)
-        a_test = jnp.minimum(row("ov_a"), pr.a_ov_min)
-        a_e = jnp.minimum(a, 0.0).T[..., None]  # (T, M, 1)
-        v_ov_lon = v_o * rel
-        v_react = ev + a_e * pr.t_react
-        d_react = lon - v_ov_lon**2 / (2 * a_test) - ev * pr.t_react - 0.5 * a_e * pr.t_react**2
-        room = jnp.maximum(d_react - box * length, 0.0)
-        unsafe = jnp.maximum(v_react, 0.0) ** 2 > 2 * pr.ego_max_brake * room
-        safety = jnp.where(brake_ok & unsafe, pr.safety_factor * pr.g_collision * sev, 0.0)
         coll_safety = coll_sum + safety.mean(-1).sum(0)
 
         gaze = jnp.zeros_like(speed)
@@ -293,23 +347,29 @@ def make_pragmatic(dt: float, road, one_sided: bool,
 
     def shared_of(ctx):
         # Computed once per time step when the caller put them in ctx (the driver does);
-        # otherwise here, inside whatever is being compiled.
-        return ctx["shared"] if "shared" in ctx else shared_terms(ctx["ov_obs"], ctx["ego_noise"])
+        # otherwise here, inside whatever is being compiled. One dict per slot.
+        if "shared" in ctx:
+            return per_vehicle(ctx["shared"])
+        return tuple(shared_terms(o, ctx["ego_noise"]) for o in per_vehicle(ctx["ov_obs"]))
+
+    def n_particles(ctx):
+        return ctx["ego_noise"].shape[1]
 
     def pragmatic(num, ctx, policies):
         """(M, 7) components of full (M, H, 2) policies."""
         ego, ego_tm = ego_rollout(num, dt, ctx["ego0"], policies, step_major=True)
-        carry = initial_carry(num, ctx["ego0"][1], policies.shape[0], ctx["ov_obs"].shape[1])
-        sums, _ = segment(num, ctx["desired_speed"], ctx["ego_noise"], shared_of(ctx), ego, policies, carry, ego_tm)
+        carry = initial_carry(num, ctx["ego0"][1], policies.shape[0], n_particles(ctx))
+        sums, _ = segment(num, ctx["desired_speed"], ctx["ego_noise"], shared_of(ctx), ego, policies, carry, ego_tm,
+                          ctx.get("active"))
         return sums
 
     def prefix(num, ctx, actions):
         """Score the shared first H-1 actions (H-1, 2) once: (sums (7,), carry, last ego state)."""
         pols = actions[None]
         ego, ego_tm = ego_rollout(num, dt, ctx["ego0"], pols, step_major=True)
-        carry = initial_carry(num, ctx["ego0"][1], 1, ctx["ov_obs"].shape[1])
+        carry = initial_carry(num, ctx["ego0"][1], 1, n_particles(ctx))
         sh = jax.tree_util.tree_map(lambda x: x[:-1], shared_of(ctx))
-        sums, carry = segment(num, ctx["desired_speed"], ctx["ego_noise"][:-1], sh, ego, pols, carry, ego_tm)
+        sums, carry = segment(num, ctx["desired_speed"], ctx["ego_noise"][:-1], sh, ego, pols, carry, ego_tm, ctx.get("active"))
         return sums[0], carry, ego[0, -1]
 
     def last_step(num, ctx, prefix_out, last):
@@ -320,7 +380,7 @@ def make_pragmatic(dt: float, road, one_sided: bool,
         ego, ego_tm = ego_rollout(num, dt, ego_end, pols, step_major=True)
         carry = (jnp.broadcast_to(cm, (m,) + cm.shape[1:]), jnp.broadcast_to(count, (m,)), jnp.broadcast_to(lane_before, (m,)))
         sh = jax.tree_util.tree_map(lambda x: x[-1:], shared_of(ctx))
-        sums, _ = segment(num, ctx["desired_speed"], ctx["ego_noise"][-1:], sh, ego, pols, carry, ego_tm)
+        sums, _ = segment(num, ctx["desired_speed"], ctx["ego_noise"][-1:], sh, ego, pols, carry, ego_tm, ctx.get("active"))
         return sums + sums0[None, :]
 
     pragmatic.prefix = prefix
