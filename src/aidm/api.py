@@ -64,6 +64,10 @@ _INIT_KEY = 10_000_000
 """fold_in index of the key that builds the first belief (as aidm.sim.run)."""
 _ATTEND_KEY = 20_000_000
 """fold_in offset of the keys that rebuild the belief after ``HumanDriver.attend``."""
+_ENTER_KEY = 30_000_000
+"""fold_in offset of the keys that build a slot's belief when a vehicle enters it (K > 1)."""
+_PLACEHOLDER_BEHIND = 1000.0
+"""m: an empty slot's observation row holds a vehicle this far behind the ego."""
 
 
 class InputError(ValueError):
@@ -321,17 +325,20 @@ class Explanation:
     Attributes:
       step: index k of the step (0 for the first ``act`` after ``reset``); t = k dt [s].
       action: the returned ``Action``.
-      observation: (12,) what it perceived: ego(5) and other(7) plus observation noise.
+      observation: (12,) what it perceived: ego(5) and other(7) plus observation noise; with
+        K other-vehicle slots (K, 12), one row per slot (a padded slot's row is a placeholder).
       surprise: surprise of the plan it was following [nats] (minus its pragmatic value).
       evidence: accumulated evidence against that plan, after this step's increment.
       threshold: the evidence at which it re-plans (``accumulator.threshold``).
       replanned: whether it re-planned on this step (evidence >= threshold, or no evidence
         accumulation), else it extended its previous plan.
       belief_mean, belief_sd: (12,) mean and sd over the particles (``belief_ego`` and
-        ``belief_other``: the means as states, the other's with accel and steer_rate).
+        ``belief_other``: the means as states, the other's with accel and steer_rate); with K
+        slots those of slot 0 (every slot's: ``belief_others``, ``info.belief_mean_all`` (K, 12)).
       particles: (N, 12) belief particles after the update.
       predicted_other_xy: (H, N, 2) predicted centre positions of the other vehicle [m]
-        (norm-conditioned prediction, one trajectory per particle).
+        (norm-conditioned prediction, one trajectory per particle); slot 0's with K slots
+        (every slot's: ``predicted_others_xy`` (K, H, N, 2)).
       plan: (H, 2) the planned (accel [m/s^2], steer_rate [rad/s]) sequence; ``plan[0]`` is
         the returned action.
       planned_ego: (H, 5) the ego states the plan leads to (driver's own model).
@@ -359,6 +366,18 @@ class Explanation:
     components_reference: dict[str, float]
     wall_s: float
     info: Any
+
+    @property
+    def belief_others(self) -> list[VehicleState | None]:
+        """The belief mean of every other-vehicle slot's state (None for a padded slot or an
+        invalid mean), in the order of ``act``'s ``other`` list."""
+        info = self.info
+        return [_belief_state(m[5:], True) if a else None for m, a in zip(info.belief_mean_all, info.active)]
+
+    @property
+    def predicted_others_xy(self) -> np.ndarray:
+        """(K, H, N, 2) predicted centre positions of every slot's vehicle [m]."""
+        return self.info.predicted_xy_all
 
     @property
     def belief_ego(self) -> VehicleState | None:
@@ -509,6 +528,7 @@ class HumanDriver:
         self._last: Explanation | None = None
         self._k = 0
         self._retarget = False
+        self._single = True
 
     # --- parameters --------------------------------------------------------------------
 
@@ -569,7 +589,8 @@ class HumanDriver:
 
     # --- running -----------------------------------------------------------------------
 
-    def reset(self, road: RoadDescription, ego: VehicleState, other: VehicleState, *, seed: int | None = None) -> None:
+    def reset(self, road: RoadDescription, ego: VehicleState, other: "VehicleState | Sequence[VehicleState | None]", *,
+              seed: int | None = None, slots: int | None = None) -> None:
         """Start (or restart) the driver at t = 0: its belief is built from a first look at
         ``ego`` and ``other``, its plan is empty (hold), its desired speed is the ego's speed
         (plus ``preferences.speed_offset``).
@@ -577,11 +598,17 @@ class HumanDriver:
         Args:
           road: a ``RoadDescription`` (or an ``aidm.world.scenario.Scenario``, whose road,
             norms and driver overrides are used).
-          ego, other: the true states at t = 0 (``VehicleState``).
+          ego: the true state of its own vehicle at t = 0 (``VehicleState``).
+          other: the true state of the one other vehicle (``VehicleState``), or a list of the
+            other vehicles it perceives (list position = slot; ``None`` = an empty slot), at
+            least one and at most ``aidm.agent.layout.MAX_OTHERS``.
           seed: this run's seed (default: the constructor's). The same seed and the same
             inputs give the same actions.
+          slots: K, the number of other-vehicle slots the driver is compiled for (default:
+            the length of the list, 1 for a single state); a list shorter than K is padded
+            with empty slots, which cost nothing. One slot is the one-vehicle driver exactly.
 
-        The ego's centre must lie between the road edges and the other vehicle's on the paved
+        The ego's centre must lie between the road edges and the other vehicles' on the paved
         area (the road strip or a paved region): a state outside usually means another frame
         or unit (is y positive to the left, in metres?).
         """
@@ -598,48 +625,69 @@ class HumanDriver:
             road = RoadDescription.from_scenario(road)
         seed = self._seed if seed is None else _seed(seed)
         params = self._resolve(road.driver_overrides)
-        ego5, other7 = self._checked(ego, other)
+        others, n_slots = self._others_list(other, slots)
+        if all(o is None for o in others):
+            raise InputError("other", "needs at least one other vehicle at reset (an empty list or only empty slots)")
+        ego5, others7 = self._checked(ego, others)
         r = road.road
         if not r.edge_right_y <= ego5[1] <= r.edge_left_y:
             raise InputError("ego.y", f"{ego5[1]:g} m is off the road: its edges are at y = {r.edge_right_y:g} and {r.edge_left_y:g} m "
                                       "(y is positive to the left, in metres)")
-        if not bool(r.on_paved(np.asarray(other7[0]), np.asarray(other7[1]))):
-            raise InputError("other", f"({other7[0]:g}, {other7[1]:g}) m is off the paved area of the road description "
-                                      f"(road strip y in [{r.edge_right_y:g}, {r.edge_left_y:g}] m and {len(r.paved)} paved region(s))")
+        for i, o7 in enumerate(others7):
+            if o7 is not None and not bool(r.on_paved(np.asarray(o7[0]), np.asarray(o7[1]))):
+                raise InputError(self._other_field(i), f"({o7[0]:g}, {o7[1]:g}) m is off the paved area of the road description "
+                                                       f"(road strip y in [{r.edge_right_y:g}, {r.edge_left_y:g}] m and {len(r.paved)} paved region(s))")
         pre = self._prebuilt
-        if pre is not None and pre.params == params and pre.road == r and pre.norms == tuple(road.other_norms) and pre.dt == self.dt:
+        norms = tuple(road.other_norms)
+        if (pre is not None and pre.params == params and pre.road == r and pre.norms == norms and pre.dt == self.dt
+                and pre.n_others == n_slots):
             driver = pre
         elif (self._driver is not None and self._driver.params == params and self._driver.road == r
-              and self._driver.norms == tuple(road.other_norms)):
+              and self._driver.norms == norms and self._driver.n_others == n_slots):
             driver = self._driver
         else:
-            driver = Driver(params, r, road.other_norms, self.dt)
+            driver = Driver(params, r, norms, self.dt, n_others=n_slots)
         self._params, self._road, self._driver = params, road, driver
         seq = np.random.SeedSequence(seed)
         self._rng = np.random.default_rng(seq.spawn(1)[0])
         self._key = jax.random.key(int(seq.generate_state(1)[0]))
-        self._noise_sd = np.asarray(state_sds(driver.num)) * params.perception.world_noise_factor
-        self._first_noise = self._rng.standard_normal(12) * self._noise_sd
-        obs = np.concatenate([ego5, other7]) + self._first_noise
+        sd = np.asarray(state_sds(driver.num)) * params.perception.world_noise_factor
+        # ego(5) then 7 per slot; with one slot the world's 12-vector noise exactly
+        self._noise_sd = sd if n_slots == 1 else np.concatenate([sd[:5], np.tile(sd[5:], n_slots)])
+        self._first_noise = self._rng.standard_normal(self._noise_sd.size) * self._noise_sd
+        obs = self._observation(ego5, others7, self._first_noise)
+        self._active = self._activity(others7)
         self._state = driver.init(obs, _fold_in()(self._key, _INIT_KEY))
         self._k = 0
         self._last = None
         self._retarget = False
+        self._retarget_slots: set[int] = set()
 
-    def attend(self, other: VehicleState | None = None, road: RoadDescription | None = None) -> None:
+    @property
+    def slots(self) -> int:
+        """K, the number of other-vehicle slots of the driver (after ``reset``)."""
+        return 0 if self._driver is None else self._driver.n_others
+
+    def attend(self, other: VehicleState | None = None, road: RoadDescription | None = None, *, slot: int | None = None) -> None:
         """Tell the driver that from the next ``act`` on it attends to a *different* other
         vehicle: its belief is rebuilt from its first look at that vehicle (its plan, evidence
         and desired speed are kept). Without this, a jump in the other vehicle's state reads
         as an impossible motion of the same vehicle. ``other`` is only checked (the next
         ``act`` brings the state). ``road``: a new road description (e.g. the new vehicle's
         norms); the parameters stay those of ``reset`` (a road with other driver overrides is
-        refused), and a road not seen before compiles the driver's step anew."""
+        refused), and a road not seen before compiles the driver's step anew. ``slot``: with
+        K > 1 slots, the slot whose vehicle changed (required there); only that slot's belief
+        is rebuilt."""
         from aidm.agent.driver import Driver
 
         if self._state is None:
             raise RuntimeError("HumanDriver.attend() before reset()")
+        n_slots = self._driver.n_others
+        if n_slots > 1 or slot not in (None, 0):
+            if isinstance(slot, bool) or not isinstance(slot, numbers.Integral) or not 0 <= slot < n_slots:
+                raise InputError("slot", f"must be a slot index 0..{n_slots - 1} with {n_slots} other-vehicle slots, got {slot!r}")
         if other is not None:
-            self._checked_state("other", other)
+            self._checked_state(self._other_field(slot or 0), other)
         if road is not None:
             if not isinstance(road, RoadDescription):
                 raise InputError("road", f"expected an aidm.RoadDescription, got {type(road).__name__}")
@@ -647,17 +695,23 @@ class HumanDriver:
                 raise InputError("road.driver_overrides", "a new road in attend() must not change the driver's parameters; reset() instead")
             d = self._driver
             if d.road != road.road or d.norms != tuple(road.other_norms):
-                self._driver = Driver(self._params, road.road, road.other_norms, self.dt)
+                self._driver = Driver(self._params, road.road, road.other_norms, self.dt, n_others=n_slots)
             self._road = road
-        self._retarget = True
+        if n_slots == 1:
+            self._retarget = True
+        else:
+            self._retarget_slots.add(int(slot))
 
-    def act(self, ego: VehicleState, other: VehicleState) -> Action:
+    def act(self, ego: VehicleState, other: "VehicleState | Sequence[VehicleState | None]") -> Action:
         """The driver's action for the next ``dt`` from the true states now.
 
         Args:
           ego: its own vehicle's state at t = k dt.
           other: the state of the one other vehicle it attends to (with its ``accel`` and
-            ``steer_rate`` over the last step where known, else 0).
+            ``steer_rate`` over the last step where known, else 0), or the list of the other
+            vehicles, one per slot as at ``reset`` (``None`` or a shorter list: empty slots).
+            A vehicle in a slot that was empty has its belief built from this first look; a
+            different vehicle in an occupied slot needs ``attend(slot=...)``.
 
         Returns:
           ``Action(accel [m/s^2], steer_rate [rad/s])``; apply it over [t, t + dt].
@@ -666,17 +720,35 @@ class HumanDriver:
 
         if self._state is None:
             raise RuntimeError("HumanDriver.act() before reset(road, ego, other)")
-        ego5, other7 = self._checked(ego, other)
-        truth = np.concatenate([ego5, other7])
-        k = self._k
-        obs = truth + (self._first_noise if k == 0 else self._rng.standard_normal(12) * self._noise_sd)
         driver, state = self._driver, self._state
-        if self._retarget:
-            particles = driver._initial(driver.num, jnp.asarray(obs, dtype=jnp.float64), _fold_in()(self._key, _ATTEND_KEY + k))
-            state = state._replace(particles=(particles,), t=jnp.zeros_like(state.t))
-            self._retarget = False
+        n_slots = driver.n_others
+        others, _ = self._others_list(other, n_slots)
+        ego5, others7 = self._checked(ego, others)
+        k = self._k
+        noise = self._first_noise if k == 0 else self._rng.standard_normal(self._noise_sd.size) * self._noise_sd
+        obs = self._observation(ego5, others7, noise)
+        active = fresh = None
+        if n_slots == 1:
+            if others7[0] is None:
+                raise InputError("other", "a one-slot driver needs its other vehicle at every step")
+            if self._retarget:
+                particles = driver._initial(driver.num, jnp.asarray(obs, dtype=jnp.float64), _fold_in()(self._key, _ATTEND_KEY + k))
+                state = state._replace(particles=(particles,), t=jnp.zeros_like(state.t))
+                self._retarget = False
+        else:
+            active = self._activity(others7)
+            # a vehicle entering an empty slot, or a new one named by attend(): a belief from this look
+            fresh = active & (~self._active | np.isin(np.arange(n_slots), sorted(self._retarget_slots)))
+            if fresh.any():
+                parts = list(state.particles)
+                step_key = _fold_in()(self._key, _ENTER_KEY + k)
+                for j in np.flatnonzero(fresh):
+                    parts[j] = driver.initial_slot(obs[j], _fold_in()(step_key, int(j)))
+                state = state._replace(particles=tuple(parts))
+            self._retarget_slots.clear()
+            self._active = active
         t0 = time.perf_counter()
-        action, self._state, info = driver.step(state, obs, _fold_in()(self._key, k))
+        action, self._state, info = driver.step(state, obs, _fold_in()(self._key, k), active=active, fresh=fresh)
         wall = time.perf_counter() - t0
         out = Action(float(action[0]), float(action[1]))
         if not (math.isfinite(out.accel) and math.isfinite(out.steer_rate)):
@@ -719,7 +791,57 @@ class HumanDriver:
         if state.speed > vp.v_max:
             raise InputError(f"{name}.speed", f"{state.speed:g} m/s is above the vehicle's limit vehicle.v_max = {vp.v_max:g} m/s")
 
-    def _checked(self, ego: Any, other: Any) -> tuple[np.ndarray, np.ndarray]:
+    def _checked(self, ego: Any, others: list) -> tuple[np.ndarray, list]:
+        """(5,) ego and one (7,) array (or None: an empty slot) per other-vehicle slot."""
         self._checked_state("ego", ego)
-        self._checked_state("other", other)
-        return ego.ego_array(), other.other_array()
+        out = []
+        for i, o in enumerate(others):
+            if o is not None:
+                self._checked_state(self._other_field(i), o)
+            out.append(None if o is None else o.other_array())
+        return ego.ego_array(), out
+
+    def _other_field(self, i: int) -> str:
+        return "other" if self._single else f"other[{i}]"
+
+    def _others_list(self, other: Any, slots: int | None) -> tuple[list, int]:
+        """The other vehicles as a list of length K (padded with None) and K."""
+        from aidm.agent.layout import MAX_OTHERS
+
+        self._single = isinstance(other, VehicleState)
+        if self._single:
+            others = [other]
+        elif isinstance(other, Sequence) and not isinstance(other, (str, bytes)):
+            others = list(other)
+        else:
+            raise InputError("other", f"expected an aidm.VehicleState or a list of them, got {type(other).__name__}")
+        if not others:
+            raise InputError("other", "needs at least one other vehicle (got an empty list)")
+        n = len(others) if slots is None else slots
+        if isinstance(n, bool) or not isinstance(n, numbers.Integral) or not 1 <= n <= MAX_OTHERS:
+            what = "slots" if slots is not None else "other"
+            raise InputError(what, f"the number of other-vehicle slots must be 1..{MAX_OTHERS}, got {n!r}")
+        if len(others) > n:
+            raise InputError("other", f"{len(others)} other vehicles for a driver with {n} slot(s)")
+        return others + [None] * (int(n) - len(others)), int(n)
+
+    def _observation(self, ego5: np.ndarray, others7: list, noise: np.ndarray) -> np.ndarray:
+        """The noisy observation: (12,) with one slot, else (K, 12) (module doc). An empty slot's
+        row holds a placeholder vehicle 1 km behind the ego (outside every conflict term; its
+        terms are masked anyway)."""
+        if len(others7) == 1:
+            return np.concatenate([ego5, others7[0]]) + noise
+        ego_obs = ego5 + noise[:5]
+        rows = []
+        for i, o7 in enumerate(others7):
+            if o7 is None:
+                o7 = np.array([ego5[0] - _PLACEHOLDER_BEHIND, ego5[1], ego5[2], 0.0, ego5[4], 0.0, 0.0])
+                ov = o7
+            else:
+                ov = o7 + noise[5 + 7 * i:12 + 7 * i]
+            rows.append(np.concatenate([ego_obs, ov]))
+        return np.stack(rows)
+
+    @staticmethod
+    def _activity(others7: list) -> np.ndarray:
+        return np.array([o is not None for o in others7], dtype=bool)

@@ -1,0 +1,201 @@
+"""Several other road users (issue 24): the K-slot generative model's combination rules, its
+padding, and the driver API's list form. The K = 1 bit-for-bit equivalence with the
+one-vehicle driver over the scenario grid is ``scripts/equivalence_k1.py`` (and the slow test
+at the end of this file)."""
+
+import subprocess
+import sys
+from pathlib import Path
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import aidm
+from aidm.agent.bundle import numeric
+from aidm.agent.epistemic import epistemic_per_step, estimator_full
+from aidm.agent.layout import MAX_OTHERS
+from aidm.agent.preferences import make_pragmatic
+from aidm.agent.presets import resolve
+from aidm.world.scenario import front_to_rear
+
+
+def _ctx(h=8, n=6, seed=0, x0=20.0):
+    sc = front_to_rear(15, 1.0)
+    num = numeric(resolve(scenario_overrides=sc.driver_overrides))
+    k = jax.random.split(jax.random.key(seed), 4)
+    ego0 = jnp.array([0.0, 0.4, 0.02, 0.0, 15.0])
+    ov = jnp.zeros((h, n, 7)).at[..., 0].set(x0 + jnp.arange(h)[:, None] * 2.5 + jax.random.normal(k[0], (h, n)) * 3)
+    ov = ov.at[..., 1].set(jax.random.normal(k[1], (h, n)) * 1.5).at[..., 4].set(12.5).at[..., 5].set(-2.0)
+    ctx = {"ego0": ego0, "ego_noise": jax.random.normal(k[2], (h, n, 5)) * 0.01, "ov_obs": ov, "desired_speed": 15.0,
+           "epistemic": 0.0}
+    pols = jax.random.normal(k[3], (5, h, 2)) * jnp.array([3.0, 0.1])
+    return sc, num, ctx, pols
+
+
+def _far_behind(ov):
+    return ov.at[..., 0].add(-1000.0)
+
+
+@pytest.mark.parametrize("rule", ["min", "sum"])
+def test_far_or_padded_second_vehicle_costs_nothing(rule):
+    sc, num, ctx, pols = _ctx()
+    prag = make_pragmatic(0.2, sc.road, True, True, True, True, True, "code", 2, 9, "aligned", rule, rule)
+    one = np.asarray(prag(num, ctx, pols))
+    assert np.any(one[:, 6] < -1.0)  # the lead's conflict term is active
+    far = np.asarray(prag(num, {**ctx, "ov_obs": (ctx["ov_obs"], _far_behind(ctx["ov_obs"]))}, pols))
+    np.testing.assert_array_equal(far, one)
+    # a padded slot costs nothing whatever it holds (here a copy of the lead)
+    padded = {**ctx, "ov_obs": (ctx["ov_obs"], ctx["ov_obs"]), "active": jnp.array([True, False])}
+    np.testing.assert_array_equal(np.asarray(prag(num, padded, pols)), one)
+    # and the order of the slots does not matter
+    swapped = {**ctx, "ov_obs": (ctx["ov_obs"], ctx["ov_obs"]), "active": jnp.array([False, True])}
+    np.testing.assert_array_equal(np.asarray(prag(num, swapped, pols)), one)
+
+
+def test_min_rule_is_the_worst_vehicle_and_sum_adds():
+    sc, num, ctx, pols = _ctx()
+    mk = lambda rule: make_pragmatic(0.2, sc.road, True, True, True, True, True, "code", 2, 9, "aligned", rule, rule)  # noqa: E731
+    two = {**ctx, "ov_obs": (ctx["ov_obs"], ctx["ov_obs"])}
+    one = np.asarray(mk("min")(num, ctx, pols))
+    # min over two copies of the same vehicle is that vehicle (SI Eq. 47's min over nu)
+    np.testing.assert_array_equal(np.asarray(mk("min")(num, two, pols)), one)
+    summed = np.asarray(mk("sum")(num, two, pols))
+    np.testing.assert_array_equal(summed[:, :6], one[:, :6])  # the ego-only components are shared
+    assert np.all(summed[:, 6] <= one[:, 6] + 1e-9) and np.any(summed[:, 6] < one[:, 6] - 1.0)
+    # a nearer second lead: the min rule takes the worse of the two per step and particle
+    near = ctx["ov_obs"].at[..., 0].add(-8.0)
+    both = np.asarray(mk("min")(num, {**ctx, "ov_obs": (ctx["ov_obs"], near)}, pols))
+    alone = np.asarray(mk("min")(num, {**ctx, "ov_obs": near}, pols))
+    assert np.all(both[:, 6] <= np.minimum(one[:, 6], alone[:, 6]) + 1e-9)
+
+
+def test_unknown_combination_refused():
+    sc, _, _, _ = _ctx()
+    with pytest.raises(ValueError, match="combination"):
+        make_pragmatic(0.2, sc.road, True, True, True, True, True, "code", 2, 9, "aligned", "max")
+
+
+def test_epistemic_adds_over_vehicles_and_ignores_padding():
+    rng = np.random.default_rng(0)
+    h, n = 3, 5
+    a = jnp.asarray(rng.normal(size=(h, n, 7)))
+    b = jnp.asarray(rng.normal(size=(h, n, 7)) * 2)
+    oa, ob = a + jnp.asarray(rng.normal(size=a.shape)) * 0.3, b + jnp.asarray(rng.normal(size=b.shape)) * 0.3
+    sd, ego_noise, ego_sd = jnp.full(7, 0.3), jnp.asarray(rng.normal(size=(h, n, 5)) * 0.1), jnp.full(5, 0.1)
+    ea = epistemic_per_step(a, oa, sd, ego_noise, ego_sd)
+    ov_a, ov_b = estimator_full(a, oa, sd), estimator_full(b, ob, sd)
+    ego_term = ea - ov_a  # the degenerate ego factor, counted once
+    both = epistemic_per_step((a, b), (oa, ob), sd, ego_noise, ego_sd)
+    np.testing.assert_allclose(np.asarray(both), np.asarray(ov_a + ov_b + ego_term), rtol=1e-12, atol=1e-12)
+    padded = epistemic_per_step((a, b), (oa, ob), sd, ego_noise, ego_sd, jnp.array([True, False]))
+    np.testing.assert_array_equal(np.asarray(padded), np.asarray(ea))
+
+
+def _obs(ego, ov):
+    return np.concatenate([ego, ov])
+
+
+def test_driver_with_a_padded_slot_acts_as_the_one_vehicle_driver():
+    """K = 2 with the second slot empty: the same actions and components as K = 1 (same keys
+    for slot 0; the padded slot is masked out of every term)."""
+    from aidm.agent.driver import Driver
+
+    sc = front_to_rear(15, 1.5, n_steps=6)
+    params = resolve("published", "full", scenario_overrides=sc.driver_overrides)
+    one = Driver(params, sc.road, sc.other_norms, sc.dt)
+    two = Driver(params, sc.road, sc.other_norms, sc.dt, n_others=2)
+    ego = np.array([0.0, 0.0, 0.0, 0.0, 15.0])
+    ov = np.array([22.5 + 4.2, 0.0, 0.0, 0.0, 15.0, 0.0, 0.0])
+    key = jax.random.key(3)
+    s1 = one.init(_obs(ego, ov), key)
+    placeholder = _obs(ego, np.array([-1000.0, 0.0, 0.0, 0.0, 15.0, 0.0, 0.0]))
+    s2 = two.init(np.stack([_obs(ego, ov), placeholder]), key)
+    active = np.array([True, False])
+    for k in range(4):
+        ov = ov + np.array([3.0, 0, 0, 0, -1.0, -5.0, 0]) * (k > 0)
+        o1 = _obs(ego, ov)
+        a1, s1, i1 = one.step(s1, o1, jax.random.fold_in(key, k))
+        a2, s2, i2 = two.step(s2, np.stack([o1, placeholder]), jax.random.fold_in(key, k), active=active)
+        np.testing.assert_allclose(a2, a1, rtol=0, atol=1e-12)
+        np.testing.assert_allclose(i2.components_executed, i1.components_executed, rtol=1e-12, atol=1e-9)
+        assert i2.replanned == i1.replanned
+        assert i2.particles_all.shape == (2,) + i1.particles.shape
+        assert i2.predicted_xy_all.shape == (2,) + i1.predicted_ov_xy.shape
+        ego = ego + np.array([ego[4] * 0.2, 0, 0, 0, 0])
+
+
+def test_driver_refuses_wrong_shapes_and_slot_counts():
+    from aidm.agent.driver import Driver
+
+    sc = front_to_rear(15, 1.5)
+    params = resolve("published", "full", scenario_overrides=sc.driver_overrides)
+    with pytest.raises(ValueError, match="n_others"):
+        Driver(params, sc.road, sc.other_norms, sc.dt, n_others=MAX_OTHERS + 1)
+    with pytest.raises(ValueError, match="n_others"):
+        Driver(params, sc.road, sc.other_norms, sc.dt, n_others=0)
+
+
+def _road():
+    return aidm.RoadDescription.straight(lanes=2, other_lane="any")
+
+
+def test_human_driver_list_errors_name_the_field():
+    d = aidm.HumanDriver(seed=0)
+    ego = aidm.VehicleState(x=0.0, y=0.0, heading=0.0, speed=15.0)
+    lead = aidm.VehicleState(x=30.0, y=0.0, heading=0.0, speed=15.0)
+    with pytest.raises(aidm.InputError, match=r"^other: needs at least one"):
+        d.reset(_road(), ego, [])
+    with pytest.raises(aidm.InputError, match=r"^other: the number of other-vehicle slots must be 1\.\.8"):
+        d.reset(_road(), ego, [lead] * (MAX_OTHERS + 1))
+    with pytest.raises(aidm.InputError, match=r"^slots:"):
+        d.reset(_road(), ego, [lead], slots=0)
+    with pytest.raises(aidm.InputError, match=r"^other\[1\]: expected an aidm.VehicleState"):
+        d.reset(_road(), ego, [lead, (1, 2)])
+    with pytest.raises(aidm.InputError, match=r"^other\[1\]: \(30, 50\) m is off the paved area"):
+        d.reset(_road(), ego, [lead, aidm.VehicleState(x=30.0, y=50.0, heading=0.0, speed=15.0)])
+    with pytest.raises(aidm.InputError, match=r"^other: 3 other vehicles for a driver with 2 slot"):
+        d.reset(_road(), ego, [lead, lead, lead], slots=2)
+
+
+def test_human_driver_perceives_a_list_and_fills_an_empty_slot():
+    sc = front_to_rear(15, 1.5, n_steps=5)
+    d = aidm.HumanDriver.from_params(resolve("published", "full", scenario_overrides=sc.driver_overrides), seed=1)
+    ego = aidm.VehicleState(x=0.0, y=0.0, heading=0.0, speed=15.0)
+    lead = aidm.VehicleState(x=26.7, y=0.0, heading=0.0, speed=15.0)
+    beside = aidm.VehicleState(x=2.0, y=3.5, heading=0.0, speed=15.0)
+    d.reset(sc, ego, [lead], slots=2)
+    assert d.slots == 2
+    d.act(ego, [lead, None])
+    ex = d.explain()
+    assert ex.observation.shape == (2, 12)
+    assert ex.predicted_others_xy.shape[0] == 2 and list(ex.info.active) == [True, False]
+    assert ex.belief_others[1] is None and abs(ex.belief_others[0].x - 26.7) < 1.0
+    d.act(ego, [lead, beside])  # the adjacent vehicle enters slot 1: its belief is built from this look
+    ex = d.explain()
+    assert list(ex.info.active) == [True, True]
+    assert abs(ex.belief_others[1].y - 3.5) < 0.5 and abs(ex.belief_others[1].x - 2.0) < 1.0
+    assert np.all(np.abs(ex.predicted_others_xy[1, 0, :, 1] - 3.5) < 1.0)
+    with pytest.raises(aidm.InputError, match=r"^slot:"):
+        d.attend(slot=2)
+    d.attend(beside, slot=1)
+    d.act(ego, [lead, beside])
+
+
+@pytest.mark.slow
+def test_k1_equivalence_grid(tmp_path):
+    """The K-slot driver with one slot against the recorded one-vehicle driver: the 28
+    front-to-rear conditions, the three lateral incursions and the two intersections at seed 0,
+    every trace array identical. Needs a recording of the parent tree (``AIDM_K1_REFERENCE``:
+    ``PYTHONPATH=<old tree>/src python scripts/equivalence_k1.py record --out DIR``)."""
+    import os
+
+    ref = os.environ.get("AIDM_K1_REFERENCE")
+    if not ref:
+        pytest.skip("set AIDM_K1_REFERENCE to a recording of the one-vehicle driver")
+    script = Path(__file__).resolve().parents[1] / "scripts" / "equivalence_k1.py"
+    subprocess.run([sys.executable, str(script), "record", "--out", str(tmp_path / "k1")], check=True)
+    out = subprocess.run([sys.executable, str(script), "compare", ref, str(tmp_path / "k1")], capture_output=True, text=True)
+    assert out.returncode == 0, out.stdout
+    assert "33/33 cases bit-identical" in out.stdout
