@@ -183,6 +183,64 @@ def test_human_driver_perceives_a_list_and_fills_an_empty_slot():
     d.act(ego, [lead, beside])
 
 
+def _cut_in_with_lead() -> str:
+    from aidm.world.loader import scenario_path
+
+    return Path(scenario_path("cut_in_with_lead")).read_text()
+
+
+_LEAD_START = "start = { x = 50.0, y = 0.0, v = 20.0 }"
+_EXTRA = "[[others]]\nstart = {{ x = {x}.0, y = 0.0, v = 20.0 }}\nscript = {{ kind = \"constant\" }}\nnorms = []\n"
+BAD_MANY = {
+    "zero others": (lambda t: t[:t.index("\n[[others]]")].replace("[road]", "others = []\n\n[road]"),
+                    "others: needs at least one other vehicle"),
+    "above the maximum": (lambda t: t + "".join(_EXTRA.format(x=60 + 10 * i) for i in range(MAX_OTHERS - 1)),
+                          "others: at most 8 other vehicles, got 9"),
+    "overlapping starts": (lambda t: t.replace(_LEAD_START, "start = { x = 26.0, y = 3.0, v = 20.0 }"),
+                           "others[1].start: overlaps others[0] at the start"),
+    "overlapping the ego": (lambda t: t.replace(_LEAD_START, "start = { x = 2.0, y = 0.5, v = 20.0 }"),
+                            "others[1].start: overlaps ego at the start"),
+    "entry missing its script": (lambda t: t.replace('script = { kind = "constant" }\n', ""), "others[1].script: missing"),
+    "entry missing its norms": (lambda t: t[:t.rindex("norms = [")], "others[1].norms: missing"),
+    "both forms": (lambda t: t.replace("[ego]", "[other]\nx = 5.0\n\n[ego]"), "others: give either other"),
+}
+
+
+@pytest.mark.parametrize("case", list(BAD_MANY))
+def test_bad_other_vehicle_lists_are_refused_in_one_line_and_nothing_is_written(case, tmp_path):
+    from typer.testing import CliRunner
+
+    from aidm.cli import app
+
+    edit, needle = BAD_MANY[case]
+    path = tmp_path / "bad.toml"
+    path.write_text(edit(_cut_in_with_lead()))
+    out = tmp_path / "out"
+    result = CliRunner().invoke(app, ["simulate", str(path), "--out", str(out)])
+    assert result.exit_code == 2, result.output
+    lines = result.stderr.splitlines()
+    assert len(lines) == 1 and lines[0].startswith("error: scenario: ") and needle in lines[0], result.stderr
+    assert not out.exists() and sorted(p.name for p in tmp_path.iterdir()) == ["bad.toml"]
+
+
+def test_scenario_with_several_others_runs_each_by_its_script():
+    from aidm.world.loader import load_scenario
+    from aidm.world.world import World
+
+    sc = load_scenario("cut_in_with_lead")
+    assert sc.n_others == 2 and [o.start.x for o in sc.other_vehicles] == [25.0, 50.0]
+    world = World(sc)
+    st = world.reset()
+    assert st.others.shape == (2, 7) and np.array_equal(st.other, st.others[0])
+    for _ in range(15):
+        st = world.step(st, np.zeros(2))
+    assert st.others[0, 1] < 3.0  # the cut-in vehicle is moving into the ego lane
+    np.testing.assert_allclose(st.others[1, [1, 4]], [0.0, 20.0])  # the lead keeps its lane and speed
+    # the single form is one entry of other_vehicles, and its world state has no others array
+    single = front_to_rear(15, 1.5)
+    assert single.n_others == 1 and World(single).reset().others is None
+
+
 @pytest.mark.slow
 def test_k1_equivalence_grid(tmp_path):
     """The K-slot driver with one slot against the recorded one-vehicle driver: the 28

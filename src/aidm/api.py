@@ -204,6 +204,8 @@ class RoadDescription(StrictModel):
 
     road: StraightRoad = Field(default_factory=StraightRoad)
     other_norms: tuple[Norm, ...] = (LaneNorm(),)
+    others_norms: tuple[tuple[Norm, ...], ...] | None = Field(
+        None, description="per other-vehicle slot, the norms that slot's vehicle is expected to follow (None: other_norms for every slot)")
     driver_overrides: dict[str, Any] = param({}, "-", "scenario", "driver parameters the published preset applies on this road")
 
     def __init__(self, **data: Any):
@@ -295,7 +297,11 @@ class RoadDescription(StrictModel):
     @classmethod
     def from_scenario(cls, scenario: Any) -> "RoadDescription":
         """The road, the other vehicle's norms and the driver overrides of an
-        ``aidm.world.scenario.Scenario``."""
+        ``aidm.world.scenario.Scenario`` (with several other vehicles, each one's norms per slot)."""
+        if scenario.others is not None:
+            per_slot = tuple(tuple(o.norms) for o in scenario.others)
+            return cls(road=scenario.road, other_norms=per_slot[0], others_norms=per_slot,
+                       driver_overrides=dict(scenario.driver_overrides))
         return cls(road=scenario.road, other_norms=tuple(scenario.other_norms), driver_overrides=dict(scenario.driver_overrides))
 
 
@@ -638,7 +644,7 @@ class HumanDriver:
                 raise InputError(self._other_field(i), f"({o7[0]:g}, {o7[1]:g}) m is off the paved area of the road description "
                                                        f"(road strip y in [{r.edge_right_y:g}, {r.edge_left_y:g}] m and {len(r.paved)} paved region(s))")
         pre = self._prebuilt
-        norms = tuple(road.other_norms)
+        norms = self._slot_norms(road, n_slots)
         if (pre is not None and pre.params == params and pre.road == r and pre.norms == norms and pre.dt == self.dt
                 and pre.n_others == n_slots):
             driver = pre
@@ -662,6 +668,16 @@ class HumanDriver:
         self._last = None
         self._retarget = False
         self._retarget_slots: set[int] = set()
+
+    @staticmethod
+    def _slot_norms(road: RoadDescription, n_slots: int) -> tuple:
+        """The norms handed to the driver: one vehicle's norms, or one tuple per slot."""
+        if road.others_norms is None or n_slots == 1 and len(road.others_norms) == 1:
+            return tuple(road.other_norms if road.others_norms is None else road.others_norms[0])
+        if len(road.others_norms) > n_slots:
+            raise InputError("road.others_norms", f"{len(road.others_norms)} norm sets for {n_slots} other-vehicle slot(s)")
+        per_slot = tuple(road.others_norms) + (tuple(road.other_norms),) * (n_slots - len(road.others_norms))
+        return per_slot if n_slots > 1 else per_slot[0]
 
     @property
     def slots(self) -> int:
@@ -694,8 +710,9 @@ class HumanDriver:
             if self._resolve(road.driver_overrides) != self._params:
                 raise InputError("road.driver_overrides", "a new road in attend() must not change the driver's parameters; reset() instead")
             d = self._driver
-            if d.road != road.road or d.norms != tuple(road.other_norms):
-                self._driver = Driver(self._params, road.road, road.other_norms, self.dt, n_others=n_slots)
+            norms = self._slot_norms(road, n_slots)
+            if d.road != road.road or d.norms != norms:
+                self._driver = Driver(self._params, road.road, norms, self.dt, n_others=n_slots)
             self._road = road
         if n_slots == 1:
             self._retarget = True

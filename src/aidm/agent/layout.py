@@ -19,7 +19,7 @@ EGO_X, EGO_Y, EGO_TH, EGO_DE, EGO_V = range(5)
 OV_X, OV_Y, OV_TH, OV_DE, OV_V, OV_A, OV_W = range(5, 12)
 MAX_OTHERS = 8
 """Most other-vehicle slots a driver is built with (each slot adds one belief filter and one
-prediction tournament per step; docs/model.md §7)."""
+prediction tournament per step; docs/model.md §6.5)."""
 
 
 def per_vehicle(x) -> tuple:

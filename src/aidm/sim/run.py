@@ -21,7 +21,7 @@ from aidm.sim.trace import Trace
 from aidm.world.scenario import Scenario
 from aidm.world.world import World, WorldState
 
-_FIELDS = ("t", "ego", "other", "action", "surprise", "evidence", "replanned", "cref", "cexe", "bm", "bs", "coll", "dep", "pred", "plan", "particles")
+_FIELDS = ("t", "ego", "other", "others", "action", "surprise", "evidence", "replanned", "cref", "cexe", "bm", "bs", "coll", "dep", "pred", "plan", "particles")
 
 
 class ClosedLoop:
@@ -55,7 +55,7 @@ class ClosedLoop:
 
     def reset(self, seed: int | None = None) -> WorldState:
         start = World(self.scenario).reset()
-        self.driver.reset(self.road, VehicleState.from_array(start.ego), VehicleState.from_array(start.other), seed=seed)
+        self.driver.reset(self.road, VehicleState.from_array(start.ego), self._others(start), seed=seed)
         self.seed = self.driver.seed if seed is None else seed
         self.world = World(self.scenario, self.driver.params.vehicle)
         self.state = start
@@ -67,13 +67,14 @@ class ClosedLoop:
         if self.state is None:
             raise RuntimeError("ClosedLoop.step() before reset()")
         state, world, rec = self.state, self.world, self._rec
-        action = self.driver.act(VehicleState.from_array(state.ego), VehicleState.from_array(state.other))
+        action = self.driver.act(VehicleState.from_array(state.ego), self._others(state))
         ex = self.driver.explain()
         info = ex.info
         self.timing["replan" if info.replanned else "extend"].append(ex.wall_s)
         rec["t"].append(state.t)
         rec["ego"].append(state.ego)
         rec["other"].append(state.other)
+        rec["others"].append(state.all_others)
         rec["action"].append(np.array([action.accel, action.steer_rate]))
         rec["surprise"].append(info.surprise)
         rec["evidence"].append(info.evidence)
@@ -90,6 +91,13 @@ class ClosedLoop:
         self.state = world.step(state, rec["action"][-1], other_control)
         return self.state
 
+    def _others(self, state: WorldState):
+        """What the driver is handed of the other vehicles: one state (the single form: the
+        one-vehicle driver) or the list of every other vehicle (``Scenario.others``)."""
+        if state.others is None:
+            return VehicleState.from_array(state.other)
+        return [VehicleState.from_array(o) for o in state.others]
+
     def trace(self, particles: bool = True) -> Trace:
         """The steps so far; ``particles=False`` leaves out the per-step predicted particles,
         planned trajectories and belief particles (empty arrays; cheaper for measurements)."""
@@ -104,6 +112,7 @@ class ClosedLoop:
             predicted_ov_xy=a(rec["pred"]) if particles else np.zeros((self.k, 0, 0, 2)),
             planned_ego=a(rec["plan"]) if particles else np.zeros((self.k, 0, 5)),
             belief_particles=a(rec["particles"]) if particles else None, meta=meta,
+            others=a(rec["others"]) if self.scenario.others is not None else None,
             timing={k: list(v) for k, v in self.timing.items()},
         )
 

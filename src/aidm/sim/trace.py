@@ -50,6 +50,7 @@ class Trace:
     belief_particles: np.ndarray | None = None  # (T, N, 12), optional
     meta: dict[str, Any] = field(default_factory=dict)
     timing: dict[str, list[float]] = field(default_factory=dict)
+    others: np.ndarray | None = None  # (T, K, 7) every other vehicle (Scenario.others; ``other`` is others[:, 0])
 
     @property
     def dt(self) -> float:
@@ -61,6 +62,10 @@ class Trace:
             cols[f"ego_{n}"] = self.ego[:, i]
         for i, n in enumerate(STATE_NAMES + ("a", "omega")):
             cols[f"other_{n}"] = self.other[:, i]
+        if self.others is not None:
+            for k in range(1, self.others.shape[1]):  # vehicle 0 is other_*
+                for i, n in enumerate(STATE_NAMES + ("a", "omega")):
+                    cols[f"other{k}_{n}"] = self.others[:, k, i]
         cols["ego_a"] = self.action[:, 0]
         cols["ego_omega"] = self.action[:, 1]
         cols["surprise"] = self.surprise

@@ -18,6 +18,7 @@ from __future__ import annotations
 
 from typing import Any
 
+import numpy as np
 from pydantic import Field, field_validator, model_validator
 
 from aidm._model import StrictModel, param
@@ -35,6 +36,23 @@ class VehicleInit(StrictModel):
     delta: float = param(0.0, "rad", "scenario", "steering angle")
     v: float = param(0.0, "m/s", "scenario", "speed", ge=0)
 
+
+class OtherVehicle(StrictModel):
+    """One other road user of a scenario with several (``Scenario.others``): its initial state,
+    its scripted behaviour and the norms the driver expects it to follow. Every field is
+    required (an empty ``norms`` list: the driver expects nothing of it)."""
+
+    start: VehicleInit = Field(description="initial state (centre x, y [m], theta, delta [rad], v [m/s])")
+    script: Script = Field(description="its scripted behaviour (aidm.world.scripts)")
+    norms: tuple[Norm, ...] = Field(description="norms the driver expects it to follow (aidm.world.norms)")
+
+
+MAX_OTHERS = 8
+"""Most other vehicles a scenario may hold (``aidm.agent.layout.MAX_OTHERS``: the driver's
+slots, each with its own belief filter and prediction tournament per step)."""
+
+_START_LENGTH, _START_WIDTH = 4.2, 1.72
+"""m: the vehicle box (``VehicleParams`` defaults) of the start-overlap check."""
 
 MAX_STEPS = 3000
 """Upper bound of ``Scenario.n_steps``: 3 000 steps of 0.2 s are 10 minutes of driving, 50x the
@@ -56,6 +74,41 @@ class Scenario(StrictModel):
     onset_time: float = param(0.8, "s", "OSF analysis (first a_OV < -0.1)", "conflict onset used by the measurements", ge=0)
     driver_overrides: dict[str, Any] = Field(default_factory=dict)
     condition: dict[str, float] = Field(default_factory=dict)
+    others: tuple[OtherVehicle, ...] | None = Field(
+        None, description="several other vehicles (each: start, script, norms), instead of other / other_script / other_norms")
+
+    @property
+    def other_vehicles(self) -> tuple[OtherVehicle, ...]:
+        """Every other vehicle, in either form (the single form as one entry)."""
+        if self.others is not None:
+            return self.others
+        return (OtherVehicle(start=self.other, script=self.other_script, norms=self.other_norms),)
+
+    @property
+    def n_others(self) -> int:
+        return len(self.other_vehicles)
+
+    @model_validator(mode="after")
+    def _check_others(self) -> "Scenario":
+        if self.others is None:
+            return self
+        single = sorted({"other", "other_script", "other_norms"} & self.model_fields_set)
+        if single:
+            raise ValueError(f"others: give either {', '.join(single)} (one other vehicle) or others (a list), not both")
+        if not self.others:
+            raise ValueError("others: needs at least one other vehicle (got an empty list)")
+        if len(self.others) > MAX_OTHERS:
+            raise ValueError(f"others: at most {MAX_OTHERS} other vehicles, got {len(self.others)}")
+        from aidm.world.collision import boxes_overlap
+
+        starts = [("ego", self.ego)] + [(f"others[{i}]", o.start) for i, o in enumerate(self.others)]
+        arr = [np.array([v.x, v.y, v.theta]) for _, v in starts]
+        for j in range(1, len(starts)):
+            for i in range(j):
+                if boxes_overlap(arr[i], arr[j], _START_LENGTH, _START_WIDTH):
+                    raise ValueError(f"{starts[j][0]}.start: overlaps {starts[i][0]} at the start "
+                                     f"(({arr[j][0]:g}, {arr[j][1]:g}) m against ({arr[i][0]:g}, {arr[i][1]:g}) m)")
+        return self
 
     @field_validator("n_steps")
     @classmethod
@@ -69,37 +122,55 @@ class Scenario(StrictModel):
     @classmethod
     def _resolve_norm_names(cls, data: Any) -> Any:
         """Replace names in the norms by the road's regions / stop lines (see module doc)."""
-        if not isinstance(data, dict) or not data.get("other_norms"):
+        if not isinstance(data, dict):
+            return data
+        others = data.get("others")
+        if not data.get("other_norms") and not (isinstance(others, (list, tuple)) and others):
             return data
         road = data.get("road", None)
         try:
             road = road if isinstance(road, StraightRoad) else StraightRoad.model_validate(road if road is not None else {})
         except Exception:
             return data  # the road's own errors are reported by the field validation
-        norms = list(data["other_norms"])
-        for i, norm in enumerate(norms):
-            if not isinstance(norm, dict):
-                continue
-            norm = dict(norm)
-            kind = norm.get("kind")
-            where = f"other_norms[{i}]"
-            for key in ("normal", "marginal", "protected", "regions"):
-                if key in norm and isinstance(norm[key], (list, tuple)):
-                    norm[key] = tuple(_region(road, r, f"{where}.{key}[{j}]") for j, r in enumerate(norm[key]))
-            if kind == "stop_line":
-                if isinstance(norm.get("line"), str):
-                    name = norm["line"]
-                    try:
-                        norm["line"] = road.stop_line(name)
-                    except KeyError:
-                        have = ", ".join(repr(s.name) for s in road.stop_lines) or "none"
-                        raise ValueError(f"{where}.line: no stop line named {name!r} on the road (stop lines: {have})") from None
-                if not norm.get("protected"):
-                    norm["protected"] = (road.strip(),)
-            if kind == "paved" and not norm.get("regions"):
-                norm["regions"] = road.paved_area()
-            norms[i] = norm
-        return {**data, "other_norms": tuple(norms)}
+        out = dict(data)
+        if data.get("other_norms"):
+            out["other_norms"] = _resolve_norms(road, data["other_norms"], "other_norms")
+        if isinstance(others, (list, tuple)):
+            entries = []
+            for i, o in enumerate(others):
+                if isinstance(o, dict) and isinstance(o.get("norms"), (list, tuple)):
+                    o = {**o, "norms": _resolve_norms(road, o["norms"], f"others[{i}].norms")}
+                entries.append(o)
+            out["others"] = tuple(entries)
+        return out
+
+
+def _resolve_norms(road: StraightRoad, norms_in: Any, field: str) -> tuple:
+    """The norms ``norms_in`` with region / stop-line names resolved against ``road``."""
+    norms = list(norms_in)
+    for i, norm in enumerate(norms):
+        if not isinstance(norm, dict):
+            continue
+        norm = dict(norm)
+        kind = norm.get("kind")
+        where = f"{field}[{i}]"
+        for key in ("normal", "marginal", "protected", "regions"):
+            if key in norm and isinstance(norm[key], (list, tuple)):
+                norm[key] = tuple(_region(road, r, f"{where}.{key}[{j}]") for j, r in enumerate(norm[key]))
+        if kind == "stop_line":
+            if isinstance(norm.get("line"), str):
+                name = norm["line"]
+                try:
+                    norm["line"] = road.stop_line(name)
+                except KeyError:
+                    have = ", ".join(repr(s.name) for s in road.stop_lines) or "none"
+                    raise ValueError(f"{where}.line: no stop line named {name!r} on the road (stop lines: {have})") from None
+            if not norm.get("protected"):
+                norm["protected"] = (road.strip(),)
+        if kind == "paved" and not norm.get("regions"):
+            norm["regions"] = road.paved_area()
+        norms[i] = norm
+    return tuple(norms)
 
 
 def _region(road: StraightRoad, ref: Any, where: str) -> Any:

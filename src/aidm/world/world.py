@@ -6,6 +6,10 @@ delta, v, a, omega`` where ``a, omega`` are the controls that produced the curre
 The observation handed to the driver is the 12-vector ``ego(5), other(7)`` plus Gaussian
 noise of the given standard deviations (the released code's Decoder_true: the driver's
 assumed noise x 0.001, i.e. practically exact).
+
+A scenario with several other vehicles (``Scenario.others``) moves each by its own script;
+``WorldState.others`` (K, 7) holds them all (``other`` is the first). The single form runs
+exactly the one-vehicle code.
 """
 
 from __future__ import annotations
@@ -28,8 +32,15 @@ _step = jax.jit(bicycle_step)
 class WorldState:
     t: float
     ego: np.ndarray  # (5,)
-    other: np.ndarray  # (7,)
+    other: np.ndarray  # (7,) the (first) other vehicle
     commanded: Any  # the OV script's memory (aidm.world.scripts.controls)
+    others: np.ndarray | None = None  # (K, 7) every other vehicle (Scenario.others; None: the single form)
+    commanded_all: tuple | None = None  # K script memories (Scenario.others)
+
+    @property
+    def all_others(self) -> np.ndarray:
+        """(K, 7) every other vehicle's state, in either form."""
+        return self.other[None] if self.others is None else self.others
 
 
 class World:
@@ -41,6 +52,12 @@ class World:
 
     def reset(self) -> WorldState:
         e, o = self.scenario.ego, self.scenario.other
+        if self.scenario.others is not None:
+            others = np.array([[v.start.x, v.start.y, v.start.theta, v.start.delta, v.start.v, 0.0, 0.0]
+                               for v in self.scenario.others], dtype=float)
+            memory = (0.0,) * len(others)
+            return WorldState(t=0.0, ego=np.array([e.x, e.y, e.theta, e.delta, e.v], dtype=float), other=others[0],
+                              commanded=memory[0], others=others, commanded_all=memory)
         return WorldState(
             t=0.0,
             ego=np.array([e.x, e.y, e.theta, e.delta, e.v], dtype=float),
@@ -64,9 +81,12 @@ class World:
         """Advance both vehicles by one step; ``ego_action`` (2,) = (a, omega).
 
         ``other_control`` (2,) = (a, omega) drives the OV instead of its script (the script's
-        memory is then left as it is); both controls are clipped to the vehicle's limits."""
+        memory is then left as it is); both controls are clipped to the vehicle's limits. With
+        several other vehicles it drives the first; the others follow their scripts."""
         dt = self.scenario.dt
         ego, _ = self._advance(state.ego, np.asarray(ego_action, dtype=float))
+        if state.others is not None:
+            return self._step_many(state, ego, other_control)
         if other_control is None:
             a_cmd, w_cmd, memory = self.script_controls(state)
             control = np.array([a_cmd, w_cmd])
@@ -77,6 +97,22 @@ class World:
         other = np.concatenate([other5, [a_eff, w_eff]])
         return WorldState(t=round(state.t + dt, 10), ego=ego, other=other, commanded=memory)
 
+    def _step_many(self, state: WorldState, ego: np.ndarray, other_control: np.ndarray | None) -> WorldState:
+        dt = self.scenario.dt
+        new, memories = [], []
+        for k, (veh, o, mem) in enumerate(zip(self.scenario.others, state.others, state.commanded_all)):
+            if k == 0 and other_control is not None:
+                control = np.asarray(other_control, dtype=float)
+            else:
+                a_cmd, w_cmd, mem = controls(veh.script, state.t, dt, mem, other=o, ego=state.ego, vehicle=self.vehicle)
+                control = np.array([a_cmd, w_cmd])
+            o5, a_eff = self._advance(o[:5], control)
+            new.append(np.concatenate([o5, [a_eff, (o5[3] - o[3]) / dt]]))
+            memories.append(mem)
+        others = np.stack(new)
+        return WorldState(t=round(state.t + dt, 10), ego=ego, other=others[0], commanded=memories[0], others=others,
+                          commanded_all=tuple(memories))
+
     @staticmethod
     def observe(state: WorldState, rng: np.random.Generator, noise_sd: np.ndarray) -> np.ndarray:
         """True 12-vector observation ``ego(5), other(7)`` plus N(0, noise_sd^2)."""
@@ -85,7 +121,14 @@ class World:
 
     def collided(self, state: WorldState) -> bool:
         vp = self.vehicle
+        if state.others is not None:
+            return bool(self.collided_with(state))
         return boxes_overlap(state.ego, state.other, vp.length, vp.width)
+
+    def collided_with(self, state: WorldState) -> list[int]:
+        """Indices of the other vehicles whose boxes overlap the ego's at ``state``."""
+        vp = self.vehicle
+        return [k for k, o in enumerate(state.all_others) if boxes_overlap(state.ego, o, vp.length, vp.width)]
 
     def departed(self, state: WorldState) -> bool:
         return bool(self.scenario.road.departed(state.ego[1], self.vehicle.width))
