@@ -99,7 +99,7 @@ def _obs(ego, ov):
 
 def test_driver_with_a_padded_slot_acts_as_the_one_vehicle_driver():
     """K = 2 with the second slot empty: the same actions and components as K = 1 (same keys
-    for slot 0; the padded slot is masked out of every term)."""
+    for slot 0; the empty slot is masked out of every term)."""
     from aidm.agent.driver import Driver
 
     sc = front_to_rear(15, 1.5, n_steps=6)
@@ -110,20 +110,22 @@ def test_driver_with_a_padded_slot_acts_as_the_one_vehicle_driver():
     ov = np.array([22.5 + 4.2, 0.0, 0.0, 0.0, 15.0, 0.0, 0.0])
     key = jax.random.key(3)
     s1 = one.init(_obs(ego, ov), key)
-    placeholder = _obs(ego, np.array([-1000.0, 0.0, 0.0, 0.0, 15.0, 0.0, 0.0]))
-    s2 = two.init(np.stack([_obs(ego, ov), placeholder]), key)
-    active = np.array([True, False])
+    empty = _obs(ego, np.full(7, np.nan))  # an empty slot: its other-vehicle part is NaN
+    s2 = two.init(np.stack([_obs(ego, ov), empty]), key)
     for k in range(4):
         ov = ov + np.array([3.0, 0, 0, 0, -1.0, -5.0, 0]) * (k > 0)
         o1 = _obs(ego, ov)
         a1, s1, i1 = one.step(s1, o1, jax.random.fold_in(key, k))
-        a2, s2, i2 = two.step(s2, np.stack([o1, placeholder]), jax.random.fold_in(key, k), active=active)
+        a2, s2, i2 = two.step(s2, np.stack([o1, _obs(ego, np.full(7, np.nan))]), jax.random.fold_in(key, k))
         np.testing.assert_allclose(a2, a1, rtol=0, atol=1e-12)
         np.testing.assert_allclose(i2.components_executed, i1.components_executed, rtol=1e-12, atol=1e-9)
         assert i2.replanned == i1.replanned
+        assert list(i2.active) == [True, False]
         assert i2.particles_all.shape == (2,) + i1.particles.shape
         assert i2.predicted_xy_all.shape == (2,) + i1.predicted_ov_xy.shape
+        np.testing.assert_array_equal(i2.particles, i1.particles)  # slot 0 draws the one-slot driver's numbers
         ego = ego + np.array([ego[4] * 0.2, 0, 0, 0, 0])
+    assert s1.particles.shape == i1.particles.shape and s2.particles.shape == (2,) + i1.particles.shape
 
 
 def test_driver_refuses_wrong_shapes_and_slot_counts():

@@ -64,10 +64,7 @@ _INIT_KEY = 10_000_000
 """fold_in index of the key that builds the first belief (as aidm.sim.run)."""
 _ATTEND_KEY = 20_000_000
 """fold_in offset of the keys that rebuild the belief after ``HumanDriver.attend``."""
-_ENTER_KEY = 30_000_000
-"""fold_in offset of the keys that build a slot's belief when a vehicle enters it (K > 1)."""
-_PLACEHOLDER_BEHIND = 1000.0
-"""m: an empty slot's observation row holds a vehicle this far behind the ego."""
+
 
 
 class InputError(ValueError):
@@ -662,7 +659,6 @@ class HumanDriver:
         self._noise_sd = sd if n_slots == 1 else np.concatenate([sd[:5], np.tile(sd[5:], n_slots)])
         self._first_noise = self._rng.standard_normal(self._noise_sd.size) * self._noise_sd
         obs = self._observation(ego5, others7, self._first_noise)
-        self._active = self._activity(others7)
         self._state = driver.init(obs, _fold_in()(self._key, _INIT_KEY))
         self._k = 0
         self._last = None
@@ -744,28 +740,21 @@ class HumanDriver:
         k = self._k
         noise = self._first_noise if k == 0 else self._rng.standard_normal(self._noise_sd.size) * self._noise_sd
         obs = self._observation(ego5, others7, noise)
-        active = fresh = None
         if n_slots == 1:
             if others7[0] is None:
                 raise InputError("other", "a one-slot driver needs its other vehicle at every step")
             if self._retarget:
                 particles = driver._initial(driver.num, jnp.asarray(obs, dtype=jnp.float64), _fold_in()(self._key, _ATTEND_KEY + k))
-                state = state._replace(particles=(particles,), t=jnp.zeros_like(state.t))
+                state = state._replace(particles=particles, t=jnp.zeros_like(state.t))
                 self._retarget = False
-        else:
-            active = self._activity(others7)
-            # a vehicle entering an empty slot, or a new one named by attend(): a belief from this look
-            fresh = active & (~self._active | np.isin(np.arange(n_slots), sorted(self._retarget_slots)))
-            if fresh.any():
-                parts = list(state.particles)
-                step_key = _fold_in()(self._key, _ENTER_KEY + k)
-                for j in np.flatnonzero(fresh):
-                    parts[j] = driver.initial_slot(obs[j], _fold_in()(step_key, int(j)))
-                state = state._replace(particles=tuple(parts))
+        elif self._retarget_slots:
+            # a new vehicle in an occupied slot: the driver treats it as entering an empty slot
+            # (a belief from this first look)
+            gone = np.isin(np.arange(n_slots), sorted(self._retarget_slots))
+            state = state._replace(active=jnp.asarray(np.asarray(state.active) & ~gone))
             self._retarget_slots.clear()
-            self._active = active
         t0 = time.perf_counter()
-        action, self._state, info = driver.step(state, obs, _fold_in()(self._key, k), active=active, fresh=fresh)
+        action, self._state, info = driver.step(state, obs, _fold_in()(self._key, k))
         wall = time.perf_counter() - t0
         out = Action(float(action[0]), float(action[1]))
         if not (math.isfinite(out.accel) and math.isfinite(out.steer_rate)):
@@ -843,22 +832,13 @@ class HumanDriver:
         return others + [None] * (int(n) - len(others)), int(n)
 
     def _observation(self, ego5: np.ndarray, others7: list, noise: np.ndarray) -> np.ndarray:
-        """The noisy observation: (12,) with one slot, else (K, 12) (module doc). An empty slot's
-        row holds a placeholder vehicle 1 km behind the ego (outside every conflict term; its
-        terms are masked anyway)."""
+        """The noisy observation: (12,) with one slot, else (K, 12) (module doc); an empty slot's
+        other-vehicle part is NaN (``aidm.agent.driver.Driver``: the slot costs nothing)."""
         if len(others7) == 1:
             return np.concatenate([ego5, others7[0]]) + noise
         ego_obs = ego5 + noise[:5]
         rows = []
         for i, o7 in enumerate(others7):
-            if o7 is None:
-                o7 = np.array([ego5[0] - _PLACEHOLDER_BEHIND, ego5[1], ego5[2], 0.0, ego5[4], 0.0, 0.0])
-                ov = o7
-            else:
-                ov = o7 + noise[5 + 7 * i:12 + 7 * i]
+            ov = np.full(7, np.nan) if o7 is None else o7 + noise[5 + 7 * i:12 + 7 * i]
             rows.append(np.concatenate([ego_obs, ov]))
         return np.stack(rows)
-
-    @staticmethod
-    def _activity(others7: list) -> np.ndarray:
-        return np.array([o is not None for o in others7], dtype=bool)

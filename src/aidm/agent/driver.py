@@ -47,13 +47,14 @@ class DriverState(NamedTuple):
     """Internal state of the driver (all JAX arrays)."""
 
     t: jnp.ndarray  # () int, step index
-    particles: tuple  # K x (N, 12) belief particles, one array per other-vehicle slot
+    particles: jnp.ndarray  # (N, 12) belief particles; (K, N, 12) with K > 1 other-vehicle slots
     policy: jnp.ndarray  # (H, 2) plan whose first action was applied last
     applied_accel: jnp.ndarray  # () acceleration applied over the last step [m/s^2]
     neutral_count: jnp.ndarray  # () consecutive steps held at a_neutral
     evidence: jnp.ndarray  # () accumulated evidence E
     desired_speed: jnp.ndarray  # () mu_v [m/s]
     prev_action: jnp.ndarray  # (2,) action applied over the last step
+    active: jnp.ndarray  # (K,) bool, the slots that held a vehicle at the last step
 
 
 class StepInfo(NamedTuple):
@@ -105,6 +106,12 @@ def slot_norms_of(norms, n_others: int) -> tuple:
     if any(isinstance(x, (tuple, list)) for x in norms):
         raise ValueError(f"per-slot norms need one norm sequence per slot ({n_others}), got {len(norms)}")
     return (norms,) * n_others
+
+
+PLACEHOLDER_BEHIND = 1000.0
+"""m: an empty slot's observation row is replaced by a vehicle this far behind the ego."""
+ENTER_KEY = 1_000_003
+"""fold_in index of the key that builds the belief of a vehicle entering an empty slot."""
 
 
 def slot_key(key, k: int):
@@ -167,9 +174,13 @@ def _build(params: DriverParams, road, slot_norms: tuple, dt: float):
     def init_sd(num, steps):
         return jnp.broadcast_to(jnp.stack([num.planner.a_sd_init, num.planner.w_sd_init]), (steps, 2))
 
-    def slot_obs(obs, k):
-        """Slot k's 12-vector of the observation: (12,) with one slot, else row k of (K, 12)."""
-        return obs if n_slots == 1 else obs[k]
+    def slot_of(a, k):
+        """Slot k's part of a per-slot array: the array itself with one slot, else a[k] (the
+        one-slot driver's arrays have no slot axis: its program is the one-vehicle program)."""
+        return a if n_slots == 1 else a[k]
+
+    def stacked(xs):
+        return xs[0] if n_slots == 1 else jnp.stack(xs)
 
     # Three compiled stages called in sequence from the host: XLA's compile time grows faster
     # than linearly with module size (one fused module took ~4x the sum of its parts), and the
@@ -180,18 +191,19 @@ def _build(params: DriverParams, road, slot_norms: tuple, dt: float):
         from this observation (a vehicle that entered a padded slot), left as they are."""
         out, ess = [], []
         for k in range(n_slots):
-            updated, diag = parts[k].update(num, st.particles[k], slot_obs(obs, k), st.prev_action, slot_key(key, k))
+            prior = slot_of(st.particles, k)
+            updated, diag = parts[k].update(num, prior, slot_of(obs, k), st.prev_action, slot_key(key, k))
             keep = st.t == 0 if fresh is None else (st.t == 0) | fresh[k]
-            out.append(jnp.where(keep, st.particles[k], updated))
+            out.append(jnp.where(keep, prior, updated))
             ess.append(diag["ess"])
-        return tuple(out), tuple(ess)
+        return stacked(out), stacked(ess)
 
     @jax.jit
     def foresee(num, st, particles, key, active=None):
         k_pred, k_ov, k_ego = jax.random.split(key, 3)
-        ego0 = particles[0][:, L.EGO].mean(axis=0)  # the ego part is the same in every slot
+        ego0 = slot_of(particles, 0)[:, L.EGO].mean(axis=0)  # the ego part is the same in every slot
         sd = planning_sds(num)
-        ov_pred = tuple(parts[k].predict(num, particles[k][:, L.OV], slot_key(k_pred, k)) for k in range(n_slots))
+        ov_pred = tuple(parts[k].predict(num, slot_of(particles, k)[:, L.OV], slot_key(k_pred, k)) for k in range(n_slots))
         ov_obs = tuple(p + jax.random.normal(slot_key(k_ov, k), p.shape) * sd[L.OV] for k, p in enumerate(ov_pred))
         ego_noise = jax.random.normal(k_ego, (horizon, n, 5)) * sd[L.EGO]
         epistemic = epistemic_per_step(ov_pred, ov_obs, sd[L.OV], ego_noise, sd[L.EGO], active).sum()
@@ -199,8 +211,8 @@ def _build(params: DriverParams, road, slot_norms: tuple, dt: float):
                "shared": tuple(shared_terms(o, ego_noise) for o in ov_obs)}
         if active is not None:
             ctx["active"] = active
-        summary = {"belief_mean": tuple(p.mean(axis=0) for p in particles), "belief_sd": tuple(p.std(axis=0) for p in particles),
-                   "predicted_ov_xy": tuple(p[..., :2] for p in ov_pred)}
+        summary = {"belief_mean": particles.mean(axis=-2), "belief_sd": particles.std(axis=-2),
+                   "predicted_ov_xy": stacked([p[..., :2] for p in ov_pred])}
         return ctx, summary
 
     @jax.jit
@@ -261,10 +273,10 @@ class Driver:
 
     ``norms``: the norms every slot's vehicle is expected to follow, or (K > 1) one norm
     sequence per slot. Observations are (12,) with one slot and (K, 12) with K (row k: the
-    ego part and slot k's vehicle, layout of ``aidm.agent.layout``). ``step(..., active=...)``
-    (K,) bool marks the slots holding a vehicle this step; a padded slot's row is ignored
-    (its conflict and epistemic terms are masked to 0), and a slot that becomes active has its
-    belief built from that step's observation.
+    ego part and slot k's vehicle, layout of ``aidm.agent.layout``); a row whose other-vehicle
+    part (columns 5-11) is NaN is an empty slot: it costs nothing (its conflict and epistemic
+    terms are masked to 0), and when a vehicle appears in it the slot's belief is built from
+    that first look. The driver still sees only observations.
     """
 
     def __init__(self, params: DriverParams, road, norms, dt: float = 0.2, n_others: int = 1):
@@ -280,23 +292,32 @@ class Driver:
         self.components = COMPONENTS
 
     def _observation(self, observation):
-        obs = jnp.asarray(observation, dtype=jnp.float64)
+        """(observation as the compiled stages take it, (K,) bool active slots)."""
+        obs = np.asarray(observation, dtype=np.float64)
         want = (L.DIM,) if self.n_others == 1 else (self.n_others, L.DIM)
         if obs.shape != want:
             raise ValueError(f"observation must have shape {want} for {self.n_others} other-vehicle slot(s), got {obs.shape}")
-        return obs
+        if self.n_others == 1:
+            return jnp.asarray(obs), np.ones(1, bool)
+        active = ~np.isnan(obs[:, L.OV]).any(axis=1)
+        if np.isnan(obs[:, L.EGO]).any():
+            raise ValueError("observation: the ego part (columns 0-4) must be finite in every row")
+        # an empty slot's row: a placeholder vehicle far behind the ego, outside every
+        # conflict term (masked anyway), so its filter runs on finite numbers
+        ego = obs[:, L.EGO]
+        placeholder = np.stack([ego[:, 0] - PLACEHOLDER_BEHIND, ego[:, 1], ego[:, 2], np.zeros(len(obs)), ego[:, 4],
+                                np.zeros(len(obs)), np.zeros(len(obs))], axis=1)
+        obs = obs.copy()
+        obs[~active, L.OV] = placeholder[~active]
+        return jnp.asarray(obs), active
 
-    def _slot(self, obs, k):
-        return obs if self.n_others == 1 else obs[k]
-
-    def initial_slot(self, observation_row, key):
-        """(N, 12) belief particles of one slot built from its 12-vector ``observation_row``."""
-        return self._initial(self.num, jnp.asarray(observation_row, dtype=jnp.float64), key)
-
-    def init(self, observation, key, active=None) -> DriverState:
-        obs = self._observation(observation)
+    def init(self, observation, key) -> DriverState:
+        obs, active = self._observation(observation)
         p = self.params
-        particles = tuple(self._initial(self.num, self._slot(obs, k), slot_key(key, k)) for k in range(self.n_others))
+        if self.n_others == 1:
+            particles = self._initial(self.num, obs, key)
+        else:
+            particles = jnp.stack([self._initial(self.num, obs[k], slot_key(key, k)) for k in range(self.n_others)])
         return DriverState(
             t=jnp.asarray(0, dtype=jnp.int64),
             particles=particles,
@@ -306,20 +327,21 @@ class Driver:
             evidence=jnp.asarray(0.0, dtype=jnp.float64),
             desired_speed=jnp.asarray(float(obs[..., L.EGO_V].reshape(-1)[0]) + p.preferences.speed_offset),
             prev_action=jnp.zeros(2),
+            active=jnp.asarray(active),
         )
 
-    def step(self, state: DriverState, observation, key, active=None, fresh=None):
-        """One step. ``active`` (K,) bool (None: every slot; only with K > 1); ``fresh`` (K,)
-        bool: slots whose particles the caller has just rebuilt (``initial_slot``) from this
-        observation, so they are not updated again this step."""
-        obs = self._observation(observation)
-        if self.n_others == 1:
-            if active is not None and not bool(np.all(active)) or fresh is not None and bool(np.any(fresh)):
-                raise ValueError("a one-slot driver has no padded slot: its one vehicle is always active")
-            active = fresh = None
-        else:
-            active = jnp.ones(self.n_others, bool) if active is None else jnp.asarray(active, dtype=bool)
-            fresh = jnp.zeros(self.n_others, bool) if fresh is None else jnp.asarray(fresh, dtype=bool)
+    def step(self, state: DriverState, observation, key):
+        obs, active_np = self._observation(observation)
+        active = fresh = None
+        if self.n_others > 1:
+            fresh_np = active_np & ~np.asarray(state.active)
+            if fresh_np.any():  # a vehicle entered an empty slot: a belief from this first look
+                k_enter = jax.random.fold_in(key, ENTER_KEY)
+                parts = state.particles
+                for k in np.flatnonzero(fresh_np):
+                    parts = parts.at[k].set(self._initial(self.num, obs[k], jax.random.fold_in(k_enter, int(k))))
+                state = state._replace(particles=parts)
+            active, fresh = jnp.asarray(active_np), jnp.asarray(fresh_np)
         k_prep, k_replan = jax.random.split(key)
         particles, ctx, pol, comp_ref, summary = self._prepare(self.num, state, obs, k_prep, active, fresh)
         comp_ref = np.asarray(comp_ref)
@@ -343,26 +365,29 @@ class Driver:
             evidence=jnp.asarray(0.0 if replanned else evidence, dtype=jnp.float64),
             desired_speed=state.desired_speed,
             prev_action=action,
+            active=state.active if active is None else active,
         )
-        host = lambda xs: [np.asarray(x) for x in xs]  # noqa: E731
-        bm, bs, pred, parts = host(summary["belief_mean"]), host(summary["belief_sd"]), host(summary["predicted_ov_xy"]), host(particles)
-        stack = (lambda xs: xs[0][None]) if self.n_others == 1 else np.stack  # noqa: E731  (a view when K = 1)
+        bm, bs = np.asarray(summary["belief_mean"]), np.asarray(summary["belief_sd"])
+        pred, parts = np.asarray(summary["predicted_ov_xy"]), np.asarray(particles)
+        one = self.n_others == 1
+        first = (lambda a: a) if one else (lambda a: a[0])  # noqa: E731
+        every = (lambda a: a[None]) if one else (lambda a: a)  # noqa: E731  (a view when K = 1)
         info = StepInfo(
             surprise=eps,
             evidence=evidence,
             replanned=replanned,
             components_reference=comp_ref,
             components_executed=comp_exec,
-            belief_mean=bm[0],
-            belief_sd=bs[0],
-            predicted_ov_xy=pred[0],
+            belief_mean=first(bm),
+            belief_sd=first(bs),
+            predicted_ov_xy=first(pred),
             planned_ego=np.asarray(planned_ego),
             policy=np.asarray(pol),
-            particles=parts[0],
-            belief_mean_all=stack(bm),
-            belief_sd_all=stack(bs),
-            predicted_xy_all=stack(pred),
-            particles_all=stack(parts),
-            active=np.ones(1, bool) if active is None else np.asarray(active),
+            particles=first(parts),
+            belief_mean_all=every(bm),
+            belief_sd_all=every(bs),
+            predicted_xy_all=every(pred),
+            particles_all=every(parts),
+            active=active_np,
         )
         return np.asarray(action), new_state, info
