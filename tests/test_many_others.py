@@ -243,6 +243,36 @@ def test_scenario_with_several_others_runs_each_by_its_script():
     assert single.n_others == 1 and World(single).reset().others is None
 
 
+def test_blocked_escape_builds_the_grid_and_measures_a_blocked_lane_change():
+    from types import SimpleNamespace
+
+    from aidm.scenario_kinds import blocked_escape as BE
+    from aidm.scenario_kinds import kind_of
+    from aidm.world.scenarios_lib import build
+
+    none, beside, behind = (build("blocked-escape", speed=15.0, gap=1.0, variant=v) for v in ("none", "alongside", "approaching"))
+    assert (none.n_others, beside.n_others, behind.n_others) == (1, 2, 2)
+    assert none.others[0].start == front_to_rear(15.0, 1.0).other
+    assert (beside.others[1].start.x, beside.others[1].start.v) == (0.0, 15.0)
+    assert (behind.others[1].start.x, behind.others[1].start.v) == (-8.4, 20.0)
+    assert kind_of(beside.name).name == "blocked-escape"
+    with pytest.raises(ValueError, match="unknown blocked-escape variant"):
+        build("blocked-escape", speed=15.0, gap=1.0, variant="beside")
+    # a lane change that starts with the adjacent vehicle 5 m ahead (within 2 car lengths) is blocked
+    t = np.arange(5) * 0.2
+    ego = np.zeros((5, 5))
+    ego[:, 0] = t * 15
+    ego[:, 1] = [0.0, 0.3, 0.8, 1.2, 2.0]
+    others = np.zeros((5, 2, 7))
+    others[:, 0, 0] = 40.0
+    others[:, 1, 0] = ego[:, 0] + 5.0
+    others[:, 1, 1] = 3.65
+    k, blocked = BE.lane_change(SimpleNamespace(ego=ego, others=others))
+    assert (k, blocked) == (3, True)
+    others[:, 1, 0] = ego[:, 0] + 9.0
+    assert BE.lane_change(SimpleNamespace(ego=ego, others=others)) == (3, False)
+
+
 @pytest.mark.slow
 def test_k1_equivalence_grid(tmp_path):
     """The K-slot driver with one slot against the recorded one-vehicle driver: the 28

@@ -83,12 +83,13 @@ def test_generated_schema_is_todays_column_by_column():
 
 
 def test_registry_tables_of_the_builtin_kinds():
-    assert K.names() == ("front-to-rear", "lateral-incursion", "intersection", "benign", "custom")
+    assert K.names() == ("front-to-rear", "lateral-incursion", "intersection", "benign", "blocked-escape", "custom")
     assert summaries.SCENARIO_KINDS == K.names()
     assert dict(S.METRICS) == METRICS_BEFORE and list(S.METRICS) == list(METRICS_BEFORE)
     assert dict(S.PAPER_FULL_MODEL) == {"I_rt": (0.02, 0.01), "I_decel": (0.50, 0.06), "W_lateral": (0.46, None),
                                         "JSD_intersection": (0.02, None), "W_intersection": (0.38, None)}
-    assert K.scenario_variants() == {"lateral-incursion": ("steep", "medium", "shallow"), "intersection": ("rs", "rns")}
+    assert K.scenario_variants() == {"lateral-incursion": ("steep", "medium", "shallow"), "intersection": ("rs", "rns"),
+                                     "blocked-escape": ("none", "alongside", "approaching")}
     from aidm.world import scenarios_lib
 
     assert K.builders() == scenarios_lib.SCENARIOS  # the world's table of the paper's builders agrees

@@ -8,7 +8,10 @@
 - ``intersection(variant, speed)``: right turn into the ego's path, ``rs`` / ``rns``, ego speed
   14.66 / 15.50 / 16.33 m/s in the paper (geometry fitted to the Fig. 5 Source Data);
 - ``benign()``: the lateral-incursion road with the oncoming vehicle simply passing in its
-  own lane (the SI's benign scenario).
+  own lane (the SI's benign scenario);
+- ``blocked-escape(speed, gap, variant)``: front-to-rear with the adjacent lane empty
+  (``none``), occupied beside the ego (``alongside``) or by a faster vehicle from behind
+  (``approaching``); two other vehicles (issue 24).
 
 docs/scenarios.md describes each (its sections "The paper's scenarios").
 
@@ -26,7 +29,7 @@ from typing import Callable
 from aidm.world.geometry import LANE_WIDTH, VEHICLE_LENGTH, VEHICLE_WIDTH
 from aidm.world.norms import LaneNorm, PavedNorm, RegionNorm, SpeedNorm, StopLineNorm
 from aidm.world.road import ArcBand, Lane, Rect, StopLine, StraightRoad, fillet
-from aidm.world.scenario import Scenario, VehicleInit
+from aidm.world.scenario import OtherVehicle, Scenario, VehicleInit
 from aidm.world.scripts import BrakingScript, ConstantScript, IncursionScript, TimeTrigger, TTATrigger, TTCTrigger, TurnScript
 
 # LANE_WIDTH, VEHICLE_LENGTH, VEHICLE_WIDTH (Paper Table 1) are aidm.world.geometry's, re-exported here.
@@ -66,6 +69,38 @@ def front_to_rear(speed: float, gap: float, *, n_steps: int = 60, dt: float = 0.
         driver_overrides={"prediction": {"w_sd_model": 0.0045}},
         condition={"speed": speed, "gap": gap},
     )
+
+
+BLOCKED_ESCAPE_VARIANTS = ("none", "alongside", "approaching")
+"""The adjacent lane of the blocked-escape scenario: empty, a vehicle beside the ego at its
+speed, or a vehicle one car length behind the ego (bumper to bumper) 5 m/s faster."""
+
+APPROACH_SPEED_EXCESS = 5.0
+"""m/s: the ``approaching`` vehicle's speed above the ego's (issue 24)."""
+
+
+def blocked_escape(speed: float, gap: float, variant: str = "alongside", *, n_steps: int = 60, dt: float = 0.2) -> Scenario:
+    """The front-to-rear conflict with the adjacent (left) lane occupied (docs/scenarios.md,
+    "Blocked escape"): the lead of ``front_to_rear(speed, gap)`` (slot 0) and, unless
+    ``variant`` is ``"none"``, a vehicle in the adjacent lane at constant speed (slot 1):
+    ``alongside`` beside the ego at its speed, ``approaching`` one car length behind it
+    (bumper to bumper) ``APPROACH_SPEED_EXCESS`` faster. The driver expects the adjacent
+    vehicle to keep its lane and speed. ``speed`` [m/s], ``gap`` [s] as in ``front_to_rear``.
+    """
+    if variant not in BLOCKED_ESCAPE_VARIANTS:
+        raise ValueError(f"unknown blocked-escape variant {variant!r}; choose one of {', '.join(BLOCKED_ESCAPE_VARIANTS)}")
+    base = front_to_rear(speed, gap, n_steps=n_steps, dt=dt)
+    w, d, length = LANE_WIDTH, VEHICLE_WIDTH, VEHICLE_LENGTH
+    others = [OtherVehicle(start=base.other, script=base.other_script, norms=base.other_norms)]
+    if variant != "none":
+        x0, v0 = (0.0, speed) if variant == "alongside" else (-2 * length, speed + APPROACH_SPEED_EXCESS)
+        others.append(OtherVehicle(
+            start=VehicleInit(x=x0, y=w, v=v0), script=ConstantScript(),
+            norms=(LaneNorm(centre_y=w, normal_half_width=(w - d) / 2, marginal_width=0.2 * d), SpeedNorm(v_ref=v0)),
+        ))
+    data = base.model_dump(exclude={"other", "other_script", "other_norms", "others"})
+    return Scenario(**{**data, "name": f"blocked-escape-{variant}", "road": base.road, "others": tuple(others),
+                       "description": f"Front-to-rear with the adjacent lane {variant if variant != 'none' else 'empty'}."})
 
 
 # --- lateral incursion (docs/scenarios.md, "Lateral incursion") ----------------------------
@@ -291,6 +326,7 @@ SCENARIOS: dict[str, Callable[..., Scenario]] = {
     "lateral-incursion": lateral_incursion,
     "intersection": intersection,
     "benign": benign,
+    "blocked-escape": blocked_escape,
 }
 
 

@@ -121,14 +121,16 @@ class World:
 
     def collided(self, state: WorldState) -> bool:
         vp = self.vehicle
-        if state.others is not None:
+        if getattr(state, "others", None) is not None:
             return bool(self.collided_with(state))
         return boxes_overlap(state.ego, state.other, vp.length, vp.width)
 
     def collided_with(self, state: WorldState) -> list[int]:
         """Indices of the other vehicles whose boxes overlap the ego's at ``state``."""
         vp = self.vehicle
-        return [k for k, o in enumerate(state.all_others) if boxes_overlap(state.ego, o, vp.length, vp.width)]
+        others = getattr(state, "others", None)
+        others = state.other[None] if others is None else others
+        return [k for k, o in enumerate(others) if boxes_overlap(state.ego, o, vp.length, vp.width)]
 
     def departed(self, state: WorldState) -> bool:
         return bool(self.scenario.road.departed(state.ego[1], self.vehicle.width))

@@ -1,0 +1,123 @@
+"""Blocked escape (issue 24): the front-to-rear conflict with the adjacent lane occupied.
+
+- **Scenarios**: ``blocked-escape-{none,alongside,approaching}``; builder
+  ``aidm.world.scenarios_lib.blocked_escape(speed, gap, variant)``: the lead of the front-to-rear
+  condition (slot 0) and, unless ``none``, a vehicle in the adjacent lane at constant speed
+  (slot 1): ``alongside`` beside the ego at its speed, ``approaching`` one car length behind it
+  5 m/s faster. The grid is the 28 front-to-rear conditions x the three variants.
+- **Measurements**: ``measure`` gives the summary row's common fields (the front-to-rear
+  outcome class and RTs from the lead's braking onset, ``aidm.analysis.front_to_rear`` on the
+  lead, collision and departure flags); ``details`` adds the kind's own measurements
+  ``FIELDS`` to the run record (``aidm simulate``'s JSON). They are not declared as summary
+  columns: a kind's fields become columns of the results store's schema, which stays as it is
+  in this change. ``FIELDS``: which vehicle the ego collided with (``lead_collision``, ``adjacent_collision``),
+  when its lane change started (``lane_change_start``: the first step whose ego centre is more
+  than (w - d)/2 = 0.965 m from its lane centre, i.e. its body begins to leave its lane; from
+  the lead onset [s]) and whether the adjacent vehicle then overlapped the ego longitudinally
+  with one car length of margin (``lane_change_while_blocked``: |x_adj - x_ego| < 2 L), the
+  brake onset (a <= -1 m/s^2) relative to that lane-change start (``brake_before_lane_change``),
+  and the minimum acceleration.
+- **Report**: the default per-kind table (no metrics: there are no human data for it).
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from aidm.analysis import front_to_rear as F2R
+from aidm.analysis import responses as R
+from aidm.scenario_kinds.registry import Field, ScenarioKind, register
+from aidm.world.geometry import LANE_WIDTH, VEHICLE_LENGTH, VEHICLE_WIDTH
+from aidm.world.scenarios_lib import BLOCKED_ESCAPE_VARIANTS
+from aidm.world.scenarios_lib import blocked_escape as build_blocked_escape
+
+NAME = "blocked-escape"
+
+LANE_LEAVE_OFFSET = (LANE_WIDTH - VEHICLE_WIDTH) / 2
+"""m: the ego's centre this far from its lane centre has its body at the lane marking."""
+
+OVERLAP_MARGIN = VEHICLE_LENGTH
+"""m: the adjacent vehicle 'overlaps' while |x_adj - x_ego| < L + this (one car length margin)."""
+
+FIELDS = (
+    Field("lead_collision", bool, None, "the ego collided with the lead (slot 0)"),
+    Field("adjacent_collision", bool, None, "the ego collided with the adjacent-lane vehicle (slot 1)"),
+    Field("lane_change_start", float, "s", "lead onset to the first step with the ego centre > 0.965 m from its lane centre"),
+    Field("lane_change_while_blocked", bool, None, "at that step the adjacent vehicle overlapped the ego longitudinally (one car length margin)"),
+    Field("brake_before_lane_change", bool, None, "the ego braked (a <= -1 m/s^2) before its lane change started (null: no lane change)"),
+    Field("min_acceleration", float, "m/s^2", "minimum executed a_long at or after the lead onset"),
+)
+
+
+def _collisions(trace: Any) -> tuple[bool, bool]:
+    """(with the lead, with the adjacent vehicle) from the true states of the trace."""
+    from aidm.world.collision import boxes_overlap
+
+    others = trace.others if getattr(trace, "others", None) is not None else trace.other[:, None]
+    hit = [any(boxes_overlap(e, o, VEHICLE_LENGTH, VEHICLE_WIDTH) for e, o in zip(trace.ego, others[:, k]))
+           for k in range(others.shape[1])]
+    return hit[0], (hit[1] if len(hit) > 1 else False)
+
+
+def lane_change(trace: Any) -> tuple[int | None, bool | None]:
+    """(step of the lane-change start or None, whether the adjacent vehicle overlapped then)."""
+    left = np.flatnonzero(np.abs(trace.ego[:, 1]) > LANE_LEAVE_OFFSET)
+    if left.size == 0:
+        return None, None
+    k = int(left[0])
+    others = getattr(trace, "others", None)
+    if others is None or others.shape[1] < 2:
+        return k, False
+    return k, bool(abs(others[k, 1, 0] - trace.ego[k, 0]) < VEHICLE_LENGTH + OVERLAP_MARGIN)
+
+
+def details(trace: Any, scenario: Any) -> dict[str, Any]:
+    """Every blocked-escape measurement (module doc), for the run record."""
+    onset = F2R.lead_onset_time(trace)
+    lead_hit, adj_hit = _collisions(trace)
+    k, blocked = lane_change(trace)
+    brake = np.flatnonzero(trace.action[:, 0] <= -1.0)
+    out: dict[str, Any] = {
+        "outcome": F2R.outcome(trace),
+        "collided": bool(np.any(trace.collided)),
+        "departed": bool(np.any(trace.departed)),
+        "lead_collision": lead_hit,
+        "adjacent_collision": adj_hit,
+        "lane_change_start": None if k is None or onset is None else float(trace.t[k] - onset),
+        "lane_change_while_blocked": blocked,
+        "brake_before_lane_change": None if k is None else bool(brake.size and brake[0] < k),
+        "min_acceleration": F2R.min_acceleration_after_onset(trace),
+    }
+    if onset is not None:
+        out["brake_rt"] = R.brake_response_time(trace, onset)
+        out["steer_rt"] = R.steer_response_time(trace, onset)
+    return out
+
+
+def measure(trace: Any, scenario: Any) -> dict[str, Any]:
+    """The summary row's values: the common fields of ``details``."""
+    d = details(trace, scenario)
+    return {k: d[k] for k in ("outcome", "collided", "departed", "brake_rt", "steer_rt") if k in d}
+
+
+def onset(trace: Any, scenario: Any) -> float | None:
+    """The lead's braking onset [s] (first a_OV < -0.1 m/s^2 of slot 0)."""
+    return F2R.lead_onset_time(trace)
+
+
+KIND = register(ScenarioKind(
+    name=NAME,
+    description="Front-to-rear with the adjacent lane occupied beside or from behind (docs/scenarios.md, \"Blocked escape\").",
+    measure=measure,
+    prefixes=(NAME + "-",),
+    builder=build_blocked_escape,
+    variants={v: {"variant": v} for v in BLOCKED_ESCAPE_VARIANTS},
+    default_variant="alongside",
+    outcomes=F2R.OUTCOMES,
+    onset=onset,
+    details=details,
+    report_title="Blocked escape (front-to-rear with the adjacent lane occupied)",
+    module=__name__,
+))
