@@ -2,7 +2,9 @@
 
 K = 1 is the front-to-rear run of ``aidm bench`` (the one-vehicle driver: the single-other
 scenario form). K > 1 adds K - 1 vehicles at constant speed in the adjacent lane
-(``Scenario.others``), so every slot is active and the driver weighs them all. Each K is
+(``Scenario.others``), so every slot is active and the driver weighs them all. They carry the
+lead's kind of norm (a lane norm only), so each slot's tournament does the lead's work and the
+figure is the cost of a slot, not of a richer norm set. Each K is
 timed by ``aidm.sim.benchmark.run_benchmark`` (a warm-up run that compiles, then the same run
 measured); ``per_step_ratio_to_k1`` is the median extension-step time over K = 1's, and
 ``added_per_vehicle_over_k1`` = (ratio - 1) / (K - 1), which the issue bounds by 1.0 (cost
@@ -24,7 +26,7 @@ from pathlib import Path
 from aidm.io import json_safe, write_text_atomic
 from aidm.sim.benchmark import disable_persistent_cache, run_benchmark
 from aidm.world.geometry import LANE_WIDTH, VEHICLE_LENGTH, VEHICLE_WIDTH
-from aidm.world.norms import LaneNorm, SpeedNorm
+from aidm.world.norms import LaneNorm
 from aidm.world.scenario import OtherVehicle, Scenario, VehicleInit, front_to_rear
 from aidm.world.scripts import ConstantScript
 
@@ -38,7 +40,7 @@ def scenario_with(k: int, speed: float, gap: float, steps: int) -> Scenario:
     lead = OtherVehicle(start=base.other, script=base.other_script, norms=base.other_norms)
     adjacent = tuple(
         OtherVehicle(start=VehicleInit(x=-VEHICLE_LENGTH + 3 * VEHICLE_LENGTH * i, y=w, v=speed), script=ConstantScript(),
-                     norms=(LaneNorm(centre_y=w, normal_half_width=(w - d) / 2, marginal_width=0.2 * d), SpeedNorm(v_ref=speed)))
+                     norms=(LaneNorm(centre_y=w, normal_half_width=(w - d) / 2, marginal_width=0.2 * d),))
         for i in range(k - 1))
     data = base.model_dump(exclude={"other", "other_script", "other_norms", "others"})
     return Scenario(**{**data, "road": base.road, "others": (lead,) + adjacent})

@@ -83,7 +83,7 @@ def test_generated_schema_is_todays_column_by_column():
 
 
 def test_registry_tables_of_the_builtin_kinds():
-    assert K.names() == ("front-to-rear", "lateral-incursion", "intersection", "benign", "blocked-escape", "custom")
+    assert K.names() == ("front-to-rear", "lateral-incursion", "intersection", "benign", "blocked-escape", "cut-in-with-lead", "custom")
     assert summaries.SCENARIO_KINDS == K.names()
     assert dict(S.METRICS) == METRICS_BEFORE and list(S.METRICS) == list(METRICS_BEFORE)
     assert dict(S.PAPER_FULL_MODEL) == {"I_rt": (0.02, 0.01), "I_decel": (0.50, 0.06), "W_lateral": (0.46, None),

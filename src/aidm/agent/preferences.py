@@ -163,6 +163,13 @@ def _combine(values, active, rule: str):
     return out
 
 
+def _combine_axis(values, active, rule: str):
+    """``_combine`` of (T, M, K, N) slots side by side on axis 2 -> (T, M, N)."""
+    if active is not None:
+        values = jnp.where(active[None, None, :, None], values, 0.0)
+    return values.min(axis=2) if rule == "min" else values.sum(axis=2)
+
+
 def make_pragmatic(dt: float, road, one_sided: bool,
                    effort_total: bool, bookkeeping: bool, heading_penalty: bool, running_min: bool,
                    severity_form: str, aborted_min_steps: int, linger_free_steps: int,
@@ -211,7 +218,9 @@ def make_pragmatic(dt: float, road, one_sided: bool,
 
         ``sh``: that vehicle's ``shared_terms`` (T, N); cos_e, sin_e, ex, ey, ev: the observed
         ego heading, position and speed (T, M, N) (the policies' roll-outs plus the shared ego
-        noise); a_e: the policies' braking min(a, 0) (T, M, 1) [m/s^2].
+        noise); a_e: the policies' braking min(a, 0) (T, M, 1) [m/s^2]. Elementwise, so K slots
+        at once work the same way: ``sh``'s arrays (T, K, N), the ego's (T, M, 1, N), a_e
+        (T, M, 1, 1) give (T, M, K, N).
         """
         pr, vp = num.preferences, num.vehicle
         row = lambda name: sh[name][:, None]  # noqa: E731  (T, 1, N)
@@ -331,9 +340,20 @@ def make_pragmatic(dt: float, road, one_sided: bool,
         # combined per (step, policy, particle) before the running minimum (SI Eq. 47's min over
         # the agents nu). Particle n of every slot is one joint sample of the factorised belief.
         # With one slot nothing is combined or masked: the one-vehicle program exactly.
-        terms = [conflict_terms(num, sh, cos_e, sin_e, ex, ey, ev, a_e) for sh in shared]
-        f_coll = _combine([f for f, _ in terms], active, conflict_combination)
-        safety = _combine([sf for _, sf in terms], active, safety_combination)
+        if len(shared) == 1:
+            f_coll, safety = conflict_terms(num, shared[0], cos_e, sin_e, ex, ey, ev, a_e)
+            if active is not None:
+                f_coll, safety = _combine([f_coll], active, conflict_combination), _combine([safety], active, safety_combination)
+        else:
+            # The K slots side by side on an axis of their own, (T, M, K, N): one fused kernel
+            # over every slot instead of K kernels that each re-read the ego roll-out.
+            ov_names = ("cos_ov", "sin_ov", "ov_x", "ov_y", "ov_v", "ov_a")
+            stacked = {name: jnp.stack([sh[name] for sh in shared], axis=1) for name in ov_names}  # (T, K, N)
+            by_slot = lambda x: x[:, :, None, :]  # noqa: E731  (T, M, N) -> (T, M, 1, N)
+            f_all, sf_all = conflict_terms(num, stacked, by_slot(cos_e), by_slot(sin_e), by_slot(ex), by_slot(ey),
+                                           by_slot(ev), a_e[..., None])
+            f_coll = _combine_axis(f_all, active, conflict_combination)
+            safety = _combine_axis(sf_all, active, safety_combination)
         cm_out = cm_in
         if running_min:
             coll_sum, cm_out = running_min_mean_sum(f_coll, cm_in)

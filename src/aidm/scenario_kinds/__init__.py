@@ -13,7 +13,9 @@ report's rows):
 - ``intersection``: ``intersection-{rs,rns}`` (JSD_intersection, W_intersection);
 - ``benign``: the benign control (the lateral incursion's measurements, no metrics);
 - ``blocked_escape``: ``blocked-escape-{none,alongside,approaching}``, front-to-rear with the
-  adjacent lane occupied (two other vehicles; 6 fields of its own, no metrics);
+  adjacent lane occupied (two other vehicles; its measurements in the run record, no metrics);
+- ``cut_in_with_lead``: ``cut-in-with-lead``, a cut-in between the ego and a lead (two other
+  vehicles; its measurements in the run record, no metrics);
 - ``custom``: the fallback for every other scenario file (generic RTs and outcome).
 
 A new kind is one module (plus its scenario files)::
@@ -59,11 +61,11 @@ from aidm.scenario_kinds.registry import (
 )
 
 # the built-in kinds, registered on import in this order
-from aidm.scenario_kinds import front_to_rear, lateral_incursion, intersection, benign, blocked_escape, custom  # noqa: E402,I001
+from aidm.scenario_kinds import front_to_rear, lateral_incursion, intersection, benign, blocked_escape, cut_in_with_lead, custom  # noqa: E402,I001
 
 __all__ = [
     "COMMON_FIELDS", "COMMON_HEAD", "COMMON_TAIL", "DESCRIPTION_FIELDS", "RESERVED", "Descriptive", "Field", "Metric",
-    "RegistryError", "ScenarioKind", "benign", "blocked_escape", "build_from_name", "builders", "custom", "front_to_rear", "get", "intersection", "kind_of",
+    "RegistryError", "ScenarioKind", "benign", "blocked_escape", "build_from_name", "cut_in_with_lead", "builders", "custom", "front_to_rear", "get", "intersection", "kind_of",
     "kinds", "lateral_incursion", "measurement_fields", "metric", "metrics", "names", "register", "resolve",
     "scenario_variants", "share_text", "summary_fields", "unregister",
 ]
