@@ -3,9 +3,11 @@
 Stable names (exported at the package top level, ``aidm.HumanDriver`` etc.):
 
 - ``HumanDriver``: one driver. ``reset(road, ego, other)`` starts it; ``act(ego, other)``
-  takes the *true* states of its own vehicle and of the one other vehicle it attends to and
-  returns the ``Action`` it applies over the next ``dt`` (0.2 s); ``explain()`` says what it
-  believed and why it acted on the last step.
+  takes the *true* states of its own vehicle and of the other vehicle it attends to (one
+  ``VehicleState``: the published one-vehicle driver) or of up to 8 others (a list, one per
+  slot, ``None`` for an empty slot; docs/model.md §6.5) and returns the ``Action`` it applies
+  over the next ``dt`` (0.2 s); ``explain()`` says what it believed and why it acted on the
+  last step.
 - ``VehicleState``: the true state of one vehicle (frozen, validated, units below).
 - ``Action``: (accel [m/s^2], steer_rate [rad/s]).
 - ``RoadDescription``: what the driver knows of its surroundings: a straight road with lanes,
