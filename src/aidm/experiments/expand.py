@@ -282,6 +282,8 @@ def _static_signature(params: DriverParams, scenario: Scenario) -> str:
         "road": scenario.road.model_dump(),
         "norms": [n.model_dump() for n in scenario.other_norms],
         "dt": scenario.dt,
+        # several other vehicles: one compilation per slot count and per-slot norms
+        **({"others_norms": [[n.model_dump() for n in o.norms] for o in scenario.others]} if scenario.others is not None else {}),
     })
 
 
