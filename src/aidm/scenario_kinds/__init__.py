@@ -12,6 +12,10 @@ report's rows):
 - ``lateral_incursion``: ``lateral-incursion-{steep,medium,shallow}`` (JSD_lateral, W_lateral);
 - ``intersection``: ``intersection-{rs,rns}`` (JSD_intersection, W_intersection);
 - ``benign``: the benign control (the lateral incursion's measurements, no metrics);
+- ``blocked_escape``: ``blocked-escape-{none,alongside,approaching}``, front-to-rear with the
+  adjacent lane occupied (two other vehicles; its measurements in the run record, no metrics);
+- ``cut_in_with_lead``: ``cut-in-with-lead``, a cut-in between the ego and a lead (two other
+  vehicles; its measurements in the run record, no metrics);
 - ``custom``: the fallback for every other scenario file (generic RTs and outcome).
 
 A new kind is one module (plus its scenario files)::
@@ -59,14 +63,15 @@ from aidm.scenario_kinds.registry import (
 )
 
 # the built-in kinds, registered on import in this order
-from aidm.scenario_kinds import front_to_rear, lateral_incursion, intersection, benign, custom  # noqa: E402,I001
+from aidm.scenario_kinds import front_to_rear, lateral_incursion, intersection, benign, blocked_escape, cut_in_with_lead, custom  # noqa: E402,I001
 
 # the fit metrics over every registered kind (after the built-ins are registered)
 from aidm.scenario_kinds.fit_metrics import METRICS, PAPER_FULL_MODEL, all_metrics  # noqa: E402
 
 __all__ = [
     "COMMON_FIELDS", "COMMON_HEAD", "COMMON_TAIL", "DESCRIPTION_FIELDS", "RESERVED", "Descriptive", "Field", "Metric",
-    "METRICS", "PAPER_FULL_MODEL", "RegistryError", "RegistryView", "ScenarioKind", "all_metrics", "benign", "build_from_name", "builders", "custom", "front_to_rear", "get", "intersection", "kind_of",
+    "METRICS", "PAPER_FULL_MODEL", "RegistryError", "RegistryView", "ScenarioKind", "all_metrics", "benign", "blocked_escape",
+    "build_from_name", "builders", "custom", "cut_in_with_lead", "front_to_rear", "get", "intersection", "kind_of",
     "kinds", "lateral_incursion", "measurement_fields", "metric", "metrics", "names", "register", "resolve",
     "scenario_variants", "share_text", "summary_fields", "unregister",
 ]

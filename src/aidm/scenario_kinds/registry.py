@@ -267,7 +267,7 @@ COMMON_FIELDS: tuple[Field, ...] = COMMON_HEAD + COMMON_TAIL
 """The measurement fields every kind's ``measure`` fills (its outcome, RTs and flags)."""
 
 RESERVED = frozenset({"run_key", "spec", "variant", "param_set", "repetition", "seed", "status", "error", "wall_s",
-                      "version", "config_json"})
+                      "version", "run_id", "model_fingerprint", "config_json"})
 """The results store's own columns (``aidm.experiments.store.BOOKKEEPING_FIELDS``): no kind may declare them."""
 
 
