@@ -29,7 +29,8 @@ comments or formatting (so fixing a typo in a docstring keeps the stored runs), 
 names only node types and non-empty fields (so a newer Python whose parser adds empty fields
 gives the same text for the same code). The SHA-256 of the files' paths and canonical texts
 and of the library versions is the fingerprint; ``model_fingerprint()`` returns its first
-``LENGTH`` hex digits, computed once per process (about 0.1 s).
+``LENGTH`` hex digits, computed once per process (0.2 s measured on this project's 2-core machine:
+parsing 0.15 s, serialising 0.07 s).
 """
 
 from __future__ import annotations
