@@ -49,7 +49,7 @@ SCHEMA_BEFORE = [
     ("perception_delay", pa.float64()), ("detection_prediction", pa.float64()), ("first_replan_after_onset", pa.float64()),
     ("min_acceleration", pa.float64()), ("brake_rt_fit", pa.float64()), ("decel_slope", pa.float64()),
     ("inverse_ttc_at_brake", pa.float64()), ("collided", pa.bool_()), ("departed", pa.bool_()), ("wall_s", pa.float64()),
-    ("version", pa.string()), ("config_json", pa.string()),
+    ("version", pa.string()), ("run_id", pa.string()), ("model_fingerprint", pa.string()), ("config_json", pa.string()),
 ]
 """The hand-written SUMMARY_SCHEMA of aidm.experiments.store before the registry."""
 UNITS_BEFORE = {
@@ -85,8 +85,8 @@ def test_generated_schema_is_todays_column_by_column():
 def test_registry_tables_of_the_builtin_kinds():
     assert K.names() == ("front-to-rear", "lateral-incursion", "intersection", "benign", "blocked-escape", "custom")
     assert summaries.SCENARIO_KINDS == K.names()
-    assert dict(S.METRICS) == METRICS_BEFORE and list(S.METRICS) == list(METRICS_BEFORE)
-    assert dict(S.PAPER_FULL_MODEL) == {"I_rt": (0.02, 0.01), "I_decel": (0.50, 0.06), "W_lateral": (0.46, None),
+    assert dict(K.METRICS) == METRICS_BEFORE and list(K.METRICS) == list(METRICS_BEFORE)
+    assert dict(K.PAPER_FULL_MODEL) == {"I_rt": (0.02, 0.01), "I_decel": (0.50, 0.06), "W_lateral": (0.46, None),
                                         "JSD_intersection": (0.02, None), "W_intersection": (0.38, None)}
     assert K.scenario_variants() == {"lateral-incursion": ("steep", "medium", "shallow"), "intersection": ("rs", "rns"),
                                      "blocked-escape": ("none", "alongside", "approaching")}

@@ -8,7 +8,7 @@ style is inline, there are no scripts and no links to other resources.
 
 Contents:
 
-- the reproduction table: for every fit metric of the paper (``statistics.METRICS``) and a set
+- the reproduction table: for every fit metric of the paper (``aidm.scenario_kinds.METRICS``) and a set
   of descriptive measures (outcome shares, median response times), per variant our value
   +- SD (posterior SD for I, bootstrap SD otherwise), the human reference, and the
   replication target (the deposit tables shipped in ``aidm/data/targets``; the paper's
@@ -55,7 +55,9 @@ from aidm.analysis import human
 from aidm.analysis import statistics as S
 from aidm.analysis.source_data import deposit_targets
 from aidm.experiments.gsa import is_design_label
+from aidm.experiments.store import Store
 from aidm.experiments.gsa import report_section as gsa_report_section
+from aidm.fingerprint import model_fingerprint
 from aidm.viz import experiment_figures as F
 
 DEFAULT_PARAM_SET = "default"
@@ -73,9 +75,11 @@ MAX_CONFIGS_SHOWN = 30
 
 
 def summary_files(results_dir: str | os.PathLike) -> list[Path]:
-    """The finished summary files (hidden temporary files of writers in progress are skipped)."""
+    """The finished summary files (hidden temporary files of writers in progress are skipped,
+    and so are damaged files, ``aidm.experiments.store.Store.scan``: never read as data)."""
     folder = Path(results_dir) / "summaries"
-    return sorted(p for p in folder.glob("*.parquet") if not p.name.startswith("."))
+    damaged = {p for p, _ in Store(results_dir).scan().damaged}
+    return sorted(p for p in folder.glob("*.parquet") if not p.name.startswith(".") and p not in damaged)
 
 
 def load_summaries(results_dir: str | os.PathLike, engine: str = "auto") -> list[dict[str, Any]]:
@@ -287,6 +291,8 @@ figure img{max-width:100%;border:1px solid #ddd}
 figcaption{font-size:12px;color:#555;max-width:800px}
 pre{background:#f7f7f7;padding:.5em;font-size:11px;overflow-x:auto;max-height:30em}
 .small{font-size:12px;color:#555}
+.stale{color:#a00;font-weight:bold}
+.stale-warning{background:#fde2e2;border:1px solid #a00;padding:.5em}
 """
 
 
@@ -305,8 +311,8 @@ def build_report(results_dir: str | os.PathLike, out: str | os.PathLike, *, n_sa
             continue  # points of a global design or fit candidates: not one-at-a-time settings (global section below)
         (default_rows[v] if _is_default(r) else sens_rows[v][r["param_set"]]).append(r)
     variants = F.order_variants(default_rows)
-    metrics = {v: S.all_metrics(default_rows[v], rng=_rng_for(seed, f"metrics/{v}"), n_samples=n_samples) for v in variants}
-    sens_metrics = {v: {p: S.all_metrics(rs, rng=_rng_for(seed, f"metrics/{v}/{p}"), n_samples=n_samples)
+    metrics = {v: K.all_metrics(default_rows[v], rng=_rng_for(seed, f"metrics/{v}"), n_samples=n_samples) for v in variants}
+    sens_metrics = {v: {p: K.all_metrics(rs, rng=_rng_for(seed, f"metrics/{v}/{p}"), n_samples=n_samples)
                         for p, rs in sorted(sets.items())} for v, sets in sens_rows.items()}
 
     parts = [f"<h1>{_e(title)}</h1>", _header(results_dir, rows)]
@@ -365,9 +371,38 @@ def _header(results_dir: Path, rows: list[dict]) -> str:
         ("runs", f"{len(rows)} ({status.get('ok', 0)} ok, {sum(v for k, v in status.items() if k != 'ok')} failed)"),
         ("specification(s)", _e(", ".join(specs) or "—")),
         ("package version(s) of the runs", _e(", ".join(versions) or "—")),
-        ("report built by", f"aidm {_e(aidm.__version__)}, {now}"),
+        ("model fingerprint(s) of the runs", _fingerprints_cell(rows)),
+        ("report built by", f"aidm {_e(aidm.__version__)}, model fingerprint {_e(model_fingerprint())}, {now}"),
     ]
-    return "<table>" + "".join(f"<tr><th>{k}</th><td>{v}</td></tr>" for k, v in items) + "</table>"
+    table = "<table>" + "".join(f"<tr><th>{k}</th><td>{v}</td></tr>" for k, v in items) + "</table>"
+    return _stale_warning(rows) + table
+
+
+def _fingerprint_counts(rows: list[dict]) -> Counter:
+    return Counter(r.get("model_fingerprint") for r in rows)
+
+
+def _fingerprints_cell(rows: list[dict]) -> str:
+    """Each model fingerprint of the runs with its count; the ones that are not this code's
+    marked stale (``aidm.experiments.store``: kept with --keep-stale, or never re-swept)."""
+    current = model_fingerprint()
+    out = []
+    for fp, n in _fingerprint_counts(rows).most_common():
+        name = "none (made before model fingerprints)" if fp is None else fp
+        mark = "this code" if fp == current else '<span class="stale">stale: other model code</span>'
+        out.append(f"{_e(name)}: {n} runs ({mark})")
+    return "<br>".join(out) or "—"
+
+
+def _stale_warning(rows: list[dict]) -> str:
+    """A warning box at the top when some runs were computed by other model code."""
+    current = model_fingerprint()
+    n = sum(1 for r in rows if r.get("model_fingerprint") != current)
+    if not n:
+        return ""
+    return (f'<p class="stale-warning"><b>{n} of {len(rows)} runs were computed by other model code</b> (another model '
+            f'fingerprint; this code is {_e(current)}): their numbers below may not be what this code gives. '
+            "Re-run the sweep without <code>--keep-stale</code> to recompute them.</p>")
 
 
 def _reproduction_table(default_rows, variants, metrics, seed, n_samples) -> str:
@@ -418,7 +453,7 @@ def _figures(default_rows, variants, metrics, sens_metrics) -> str:
         hook = K.resolve(kind.figures)
         if hook is not None and S.ok_rows(rows, kind.name):
             out.extend(_img(fig, alt, caption) for fig, alt, caption in hook(rows, m, v))
-    out.append(_img(F.ablation_grid(metrics, reference=S.PAPER_FULL_MODEL), "Fig. 6-style ablation grid",
+    out.append(_img(F.ablation_grid(metrics, reference=K.PAPER_FULL_MODEL), "Fig. 6-style ablation grid",
                     "Fig. 6 style: every variant × every fit metric, mean ± SD (posterior for I, bootstrap for D_JS and W); "
                     "red diamond: the paper's full-model value (Fig. 6)."))
     for var, table in sens_metrics.items():
@@ -474,11 +509,11 @@ def _sensitivity_table(sens_metrics, metrics) -> str:
     out = []
     for var, table in sens_metrics.items():
         base = metrics.get(var, {})
-        header = ["parameter set"] + [_e(S.METRICS[k][0]) for k in S.METRICS]
+        header = ["parameter set"] + [_e(K.METRICS[k][0]) for k in K.METRICS]
         body = []
         for label, res in [("default", base)] + sorted(table.items()):
             cells = [_e(label)]
-            for k in S.METRICS:
+            for k in K.METRICS:
                 c = _metric_cell(res.get(k))
                 txt = _e(c.text())
                 if label != "default" and c.mean is not None and k in base and base[k].available:
