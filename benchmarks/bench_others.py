@@ -25,7 +25,8 @@ from aidm.io import json_safe, write_text_atomic
 from aidm.sim.benchmark import disable_persistent_cache, run_benchmark
 from aidm.world.geometry import LANE_WIDTH, VEHICLE_LENGTH, VEHICLE_WIDTH
 from aidm.world.norms import LaneNorm, SpeedNorm
-from aidm.world.scenario import OtherVehicle, Scenario, VehicleInit, front_to_rear
+from aidm.world.scenario import OtherVehicle, Scenario, VehicleInit
+from aidm.world.scenarios_lib import front_to_rear
 from aidm.world.scripts import ConstantScript
 
 

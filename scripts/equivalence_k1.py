@@ -54,7 +54,7 @@ def record(out: Path, seed: int, only: set[str] | None, priority: bool) -> None:
     from aidm.agent.presets import resolve
     from aidm.seeding import run_seed
     from aidm.sim import run
-    from aidm.world.scenario import front_to_rear
+    from aidm.world.scenarios_lib import front_to_rear
     from aidm.world.scenarios_lib import build
 
     print(f"aidm from {aidm.__file__}", flush=True)

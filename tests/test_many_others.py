@@ -18,7 +18,7 @@ from aidm.agent.epistemic import epistemic_per_step, estimator_full
 from aidm.agent.layout import MAX_OTHERS
 from aidm.agent.preferences import make_pragmatic
 from aidm.agent.presets import resolve
-from aidm.world.scenario import front_to_rear
+from aidm.world.scenarios_lib import front_to_rear
 
 
 def _ctx(h=8, n=6, seed=0, x0=20.0):
