@@ -1,7 +1,7 @@
 """The ``aidm`` application: the top-level typer group and the order of its commands.
 
 Each command lives in the module of its group (``aidm.cli.simulate``, ``animate``, ``bench``,
-``config``, ``sweep``, ``results``, ``validate``, ``fit``); this module only assembles them.
+``config``, ``sweep``, ``results``, ``validate``, ``fit``, ``sumo``); this module only assembles them.
 The console script ``aidm`` is ``aidm.cli:app`` (``aidm.cli`` hands out this module's ``app``);
 ``python -m aidm.cli`` runs ``main``.
 """
@@ -14,7 +14,7 @@ import typer
 from typer.core import TyperGroup
 from typer.exceptions import TyperException
 
-from aidm.cli import animate, bench, config, fit, results, simulate, sweep, validate
+from aidm.cli import animate, bench, config, fit, results, simulate, sumo, sweep, validate
 from aidm.cli.common import EXIT_BAD_INPUT, print_error
 
 
@@ -63,6 +63,7 @@ COMMANDS = (
     ("reproduce", sweep.reproduce_command),
     ("fit", fit.fit_command),
     ("gsa", fit.gsa_command),
+    ("sumo", sumo.sumo_command),
 )
 for _name, _callback in COMMANDS:
     app.command(_name)(_callback)
