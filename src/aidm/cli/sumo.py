@@ -27,6 +27,7 @@ import typer
 from rich.console import Console
 from rich.table import Table
 
+from aidm.api import InputError as ApiInputError
 from aidm.cli.common import SET_HELP, ConfigError, InputError, config_input, fail, fmt
 
 
@@ -77,6 +78,8 @@ def sumo_command(
             sim.start()
         except (InputError, ConfigError) as e:
             raise fail(e)
+        except ApiInputError as e:  # the library's own (aidm.api) input errors
+            raise fail(InputError(e.field, e.problem))
         except ImportError as e:
             raise fail(InputError("sumo", f"the SUMO extra is not installed: pip install -e '.[sumo]' ({e})"))
         console = Console()

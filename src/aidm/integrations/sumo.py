@@ -143,6 +143,10 @@ move; SUMO's default Euler update x += v1 dt would put SUMO's vehicles ahead of 
 a dt / 2 per step)."""
 
 
+_LIBSUMO_STARTED: list[bool] = []
+"""Set once a libsumo simulation has started in this process (``AIDMSumo.start``)."""
+
+
 class UnsupportedRoadError(InputError):
     """An aidm vehicle is on a lane the driver's straight-road model cannot describe."""
 
@@ -560,6 +564,14 @@ class AIDMSumo:
     def start(self) -> "AIDMSumo":
         """Start SUMO (``InputError`` with SUMO's own message when it refuses its input)."""
         s = self._sumo
+        if self.backend == "libsumo":
+            if _LIBSUMO_STARTED:
+                raise RuntimeError(
+                    "libsumo runs one simulation per Python process here: a second libsumo simulation after the drivers of a "
+                    "first one have run crashes inside libsumo 1.28 (segmentation fault or 'This is not a string vector-option' "
+                    "in simulationStep). Use backend='traci' for further simulations in this process, or one process per run "
+                    "(aidm sumo does that).")
+            _LIBSUMO_STARTED.append(True)
         try:
             if self.backend == "traci":
                 s.start(self._cmd, label=self.label or f"aidm-{id(self)}")
@@ -574,6 +586,15 @@ class AIDMSumo:
         """Close the connection (SUMO writes its outputs now)."""
         if self._started:
             self._started = False
+            # libsumo keeps context subscriptions past close(): a later simulation in this
+            # process with a vehicle of the same id then crashes in simulationStep (seen with
+            # libsumo 1.28), so they are removed first
+            for veh in self.vehicles.values():
+                if not veh.handed_back:
+                    try:
+                        self._sumo.vehicle.unsubscribeContext(veh.id, self._tc.CMD_GET_VEHICLE_VARIABLE, PERCEPTION_RANGE)
+                    except Exception:  # the vehicle is gone already
+                        pass
             try:
                 self._sumo.close()
             except Exception:  # already closed by SUMO at the end of the simulation
