@@ -557,7 +557,11 @@ class AIDMSumo:
         self._on: dict[tuple, bool] = {}
         self._vars = [tc.VAR_POSITION, tc.VAR_ANGLE, tc.VAR_SPEED, tc.VAR_ACCELERATION, tc.VAR_LANE_ID, tc.VAR_LENGTH, tc.VAR_WIDTH]
         self._started = False
-        self.wall = {"sumo_step_s": 0.0, "driver_s": 0.0, "integration_s": 0.0, "steps": 0}
+        # wall times [s]: SUMO's own steps; the drivers' steps (HumanDriver's planning, Explanation.wall_s);
+        # HumanDriver.act around them (input checks, observation noise, Explanation); everything
+        # else this integration does (reading, converting, choosing slots, moving the vehicles,
+        # reset / attend: the first reset compiles)
+        self.wall = {"sumo_step_s": 0.0, "driver_s": 0.0, "driver_api_s": 0.0, "integration_s": 0.0, "steps": 0}
 
     # --- life cycle --------------------------------------------------------------------
 
@@ -799,7 +803,7 @@ class AIDMSumo:
         return out
 
     def _decide(self, veh: _Vehicle, ctx: Mapping[str, Any], now: float) -> float:
-        """One driver call; returns the wall time of the driver's own step [s]."""
+        """One driver call; returns the wall time of ``HumanDriver.act`` [s]."""
         st = veh.state
         ego = VehicleState(x=float(st[0]), y=float(st[1]), heading=float(st[2]), speed=float(st[4]), steering_angle=float(st[3]))
         seen = self._seen(veh, ctx)
@@ -835,15 +839,18 @@ class AIDMSumo:
                 if not changed and new_road is not None:
                     drv.attend(None, road=new_road, slot=0)
         veh.slot_ids = ids
+        t0 = time.perf_counter()
         a = drv.act(ego, other_arg)
+        act_s = time.perf_counter() - t0
         ex = drv.explain()
         veh.driver_s += ex.wall_s
         self.wall["driver_s"] += ex.wall_s
+        self.wall["driver_api_s"] += act_s - ex.wall_s
         veh.command = (a.accel, a.steer_rate)
         self._record(veh, ego, states, a, ex)
         if self.random_braking is not None:
             self._random_brake(veh, picks[0], now)
-        return ex.wall_s
+        return act_s
 
     def _road(self, veh: _Vehicle, states: Sequence[VehicleState | None]) -> RoadDescription:
         """The road description for these slot states (cached per lane assignment)."""
