@@ -465,6 +465,7 @@ class _Vehicle:
     next_call: float = 0.0
     command: tuple[float, float] = (0.0, 0.0)
     slot_ids: list[Any] = field(default_factory=list)  # per slot: a vehicle id, "phantom" or None
+    lane_ys: tuple = ()  # per slot: the lane centre y of its vehicle at the last call [m]
     road: RoadDescription | None = None
     roads: dict[tuple, RoadDescription] = field(default_factory=dict)
     started: bool = False
@@ -541,6 +542,7 @@ class AIDMSumo:
         import traci.constants as tc
 
         self._tc = tc
+        self._errors = tuple(e for e in (getattr(self._sumo, "TraCIException", None),) if e is not None) or (Exception,)
         args = list(sumo_args) + list(_SUMO_OPTIONS) + ["--step-length", f"{self.step_length:g}"]
         if not lateral_resolution_given:
             args += ["--lateral-resolution", f"{LATERAL_RESOLUTION:g}"]
@@ -724,8 +726,8 @@ class AIDMSumo:
             hit = self._on[key] = any(frame.holds(shape, i) for i in range(frame.n_lanes))
         return hit
 
-    def _unsupported(self, veh: _Vehicle, lane: str, why: str) -> None:
-        if self.on_unsupported == "error":
+    def _unsupported(self, veh: _Vehicle, lane: str, why: str, force_handback: bool = False) -> None:
+        if self.on_unsupported == "error" and not force_handback:
             raise UnsupportedRoadError("road", f"aidm vehicle {veh.id!r} is on lane {lane!r}, which the driver's straight-road model "
                                                f"cannot describe ({why}); run with on_unsupported='handback' to give it back to SUMO there")
         s = self._sumo
@@ -772,7 +774,12 @@ class AIDMSumo:
         veh.state = new
         fx, fy, angle = frame.to_sumo(new[0], new[1], new[2], veh.length)
         s.vehicle.setSpeed(veh.id, float(new[4]))
-        s.vehicle.moveToXY(veh.id, "", -1, fx, fy, angle, 1)
+        try:
+            s.vehicle.moveToXY(veh.id, "", -1, fx, fy, angle, 1)
+        except self._errors as e:  # SUMO found no place on the route (the vehicle left the road far)
+            self._unsupported(veh, str(me[tc.VAR_LANE_ID]), f"SUMO cannot place it at the human model's pose: {' '.join(str(e).split())}",
+                              force_handback=True)
+            return time.perf_counter() - t0 - spent
         veh.clock += self.step_length
         own = time.perf_counter() - t0 - spent
         veh.integration_s += own
@@ -837,7 +844,11 @@ class AIDMSumo:
                 for j, i in enumerate(changed):
                     drv.attend(states[i], road=new_road if j == 0 else None, slot=i)
                 if not changed and new_road is not None:
-                    drv.attend(None, road=new_road, slot=0)
+                    # same vehicles, but one changed lane ("own-lane" norms): that slot's norm
+                    # changed, so its belief is rebuilt with the new road
+                    moved = [i for i, (a, b) in enumerate(zip(veh.lane_ys, self._lane_ys(veh, states))) if a != b]
+                    drv.attend(None, road=new_road, slot=moved[0] if moved else 0)
+        veh.lane_ys = self._lane_ys(veh, states)
         veh.slot_ids = ids
         t0 = time.perf_counter()
         a = drv.act(ego, other_arg)
@@ -852,14 +863,18 @@ class AIDMSumo:
             self._random_brake(veh, picks[0], now)
         return act_s
 
+    def _lane_ys(self, veh: _Vehicle, states: Sequence[VehicleState | None]) -> tuple:
+        """Per slot the centre y [m] of the lane its vehicle is in (None: an empty slot)."""
+        w, n = veh.frame.lane_width, veh.frame.n_lanes
+        return tuple(None if s is None else min(max(round(s.y / w), 0), n - 1) * w for s in states)
+
     def _road(self, veh: _Vehicle, states: Sequence[VehicleState | None]) -> RoadDescription:
         """The road description for these slot states (cached per lane assignment)."""
         if self.norms == "any-lane":
             key: tuple = ("any",)
             lane_ys: tuple = (None,)
         else:
-            w = veh.frame.lane_width
-            lane_ys = tuple(None if s is None else round(s.y / w) * w for s in states)
+            lane_ys = self._lane_ys(veh, states)
             key = lane_ys
         key = (veh.frame.edge,) + key
         if key not in veh.roads:
