@@ -240,3 +240,16 @@ def test_unsupported_edge_error_or_handback(tmp_path):
         _run(cfg, steps=30)
     sim = _run(cfg, steps=30, on_unsupported="handback")
     assert len(sim.handbacks) == 1 and sim.handbacks[0]["vehicle"] == "ego"
+
+
+def test_dense_motorway_scenario_runs(tmp_path):
+    """The shipped dense-motorway scenario (tiny driver, 5 steps): 3 aidm vehicles among >= 30
+    SUMO vehicles, each driver perceiving its neighbours through the K = 3 slots."""
+    res = _cli_process("dense-motorway", "--steps", "5", "--out", str(tmp_path))
+    assert res.returncode == 0, res.stdout + res.stderr
+    rec = json.loads((tmp_path / "sumo_dense-motorway_r0.json").read_text())
+    assert rec["aidm_vehicles"] == ["aidm0", "aidm1", "aidm2"] and rec["sumo_vehicles"] >= 30
+    assert rec["aidm_teleports"] == [] and rec["handbacks"] == []
+    cols, _ = read_parquet(tmp_path / "sumo_dense-motorway_r0_aidm1.parquet")
+    assert len(cols["t"]) == 5
+    assert np.isfinite(cols["other_x"]).all() and np.isfinite(cols["other1_x"]).any()  # a leader and a left neighbour
