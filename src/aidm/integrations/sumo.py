@@ -111,7 +111,7 @@ from aidm.world.norms import LaneNorm
 from aidm.world.road import Lane, StraightRoad
 
 __all__ = [
-    "AIDMSumo", "BrakingSchedule", "EdgeFrame", "RandomBraking", "UnsupportedRoadError", "collision_cause", "select_slots",
+    "AIDMSumo", "BrakingSchedule", "EdgeFrame", "RandomBraking", "Seen", "UnsupportedRoadError", "collision_cause", "select_slots",
     "sumo_binary",
 ]
 
