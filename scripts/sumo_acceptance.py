@@ -20,6 +20,23 @@ def _fmt(x) -> str:
     return "–" if x is None else (f"{x:.2f}" if isinstance(x, float) else str(x))
 
 
+def _events(entries: list[dict], step: float) -> list[dict]:
+    """One entry per aidm vehicle and collision: consecutive per-step reports of the same pair
+    (records written before ``AIDMSumo`` merged them) become one, with the first one's cause."""
+    out: list[dict] = []
+    last: dict[tuple, dict] = {}
+    for e in sorted(entries, key=lambda e: e["time"]):
+        key = (e["vehicle"], e["other"])
+        prev = last.get(key)
+        if prev is not None and e["time"] - prev.get("until", prev["time"]) <= step + 1e-6:
+            prev["until"] = e.get("until", e["time"])
+            continue
+        e = {**e, "until": e.get("until", e["time"])}
+        out.append(e)
+        last[key] = e
+    return out
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--sim", type=Path)
@@ -50,15 +67,16 @@ def main() -> None:
         total = Counter()
         for p in sorted(args.dense.glob("sumo_dense-motorway_*.json")):
             r = json.loads(p.read_text())
-            causes = Counter(c["cause"] for c in r["collisions"])
+            events = _events(r["collisions"], r["step_length"])
+            causes = Counter(c["cause"] for c in events)
             # a collision between two aidm vehicles is listed once per vehicle: count pairs once
-            pairs = {(c["time"], *sorted((c["vehicle"], c["other"]))) for c in r["collisions"]}
+            pairs = {(c["time"], *sorted((c["vehicle"], c["other"]))) for c in events}
             total.update(causes)
             calls = sum(m["driver_calls"] for m in r["summary"].values())
             print(f"| {r['repetition']} | {r['sumo_vehicles']} | {len(r['aidm_vehicles'])} | {calls} | {len(r['aidm_teleports'])} | "
                   f"{len(pairs)} ({', '.join(f'{k}: {v}' for k, v in sorted(causes.items())) or 'none'}) | "
                   f"{len(r['random_braking_events'])} | {len(r['handbacks'])} | {r['wall']['total_s']:.0f} |")
-        print(f"\nall seeds, collision entries by cause (per aidm vehicle involved): {dict(total) or 'none'}")
+        print(f"\nall seeds, collisions by cause (one per aidm vehicle involved): {dict(total) or 'none'}")
 
 
 if __name__ == "__main__":

@@ -218,6 +218,8 @@ def test_collision_reported_by_sumo_with_cause(tmp_path):
     assert sim.collisions, "SUMO reported no collision of a vehicle driving into a stopped one 1.8 m ahead"
     c = sim.collisions[0]
     assert (c["vehicle"], c["other"], c["role"], c["cause"]) == ("ego", "stopped", "collider", "rear-end")
+    # SUMO reports the overlap on every step it lasts: one entry per collision, spanning them
+    assert len(sim.collisions) == 1 and c["until"] >= c["time"] and c["steps"] >= 1
     assert sim.traces()["ego"].collided.any()
 
 

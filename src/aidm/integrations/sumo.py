@@ -40,7 +40,9 @@ alone). Collisions are then possible and are SUMO's to report: the simulation ru
 ``--collision.action warn`` (vehicles go on), ``--collision.mingap-factor 0`` (a collision is
 a physical overlap, not an intrusion into ``minGap``) and ``--collision.check-junctions``;
 ``collision_output`` adds SUMO's collision XML. ``AIDMSumo.collisions`` lists the collisions
-involving aidm vehicles, each with a ``cause`` (``collision_cause``).
+involving aidm vehicles, one entry per aidm vehicle and collision (SUMO reports an overlap
+on every step it lasts; an entry spans ``time`` .. ``until``, ``steps`` SUMO steps), each with
+a ``cause`` (``collision_cause``) read at first contact.
 
 Frames (SUMO -> driver; every conversion is in ``EdgeFrame``):
 
@@ -557,6 +559,8 @@ class AIDMSumo:
         self._lane_shapes: dict[str, tuple] = {}
         self._edge_frames: dict[str, EdgeFrame] = {}
         self._on: dict[tuple, bool] = {}
+        self._ongoing: set = set()
+        self._new_pairs: set = set()
         self._vars = [tc.VAR_POSITION, tc.VAR_ANGLE, tc.VAR_SPEED, tc.VAR_ACCELERATION, tc.VAR_LANE_ID, tc.VAR_LENGTH, tc.VAR_WIDTH]
         self._started = False
         # wall times [s]: SUMO's own steps; the drivers' steps (HumanDriver's planning, Explanation.wall_s);
@@ -656,10 +660,15 @@ class AIDMSumo:
             self.teleports.append({"time": now, "vehicle": vid, "aidm": vid in self.vehicles or vid in self.finished})
         collisions = s.simulation.getCollisions()
         hit: dict[str, list] = {}
+        pairs = set()
         for c in collisions:
             for vid in (c.collider, c.victim):
                 if vid in self.vehicles:
                     hit.setdefault(vid, []).append(c)
+            pairs.add(frozenset((c.collider, c.victim)))
+        # with --collision.action warn SUMO reports an overlap on every step it lasts: one
+        # collision (event) is a pair's run of consecutive steps; its cause is read at first contact
+        self._ongoing, self._new_pairs = pairs, pairs - self._ongoing
         own = time.perf_counter() - t1
         for vid, veh in list(self.vehicles.items()):
             if veh.handed_back:
@@ -921,7 +930,14 @@ class AIDMSumo:
                  "other_is_aidm": other in self.vehicles, "sumo_type": c.type, "dx": dx, "dy": dy,
                  "cause": collision_cause(dx, dy, veh.length, between) if math.isfinite(dx) else "unknown",
                  "aidm_time": round(veh.clock, 9)}
+        pair = frozenset((c.collider, c.victim))
+        if pair not in self._new_pairs:  # the same collision going on: extend its entry
+            for e in reversed(self.collisions):
+                if e["vehicle"] == veh.id and e["other"] == other:
+                    e["until"], e["steps"] = now, e["steps"] + 1
+                    return
         if not any((e["time"], e["vehicle"], e["other"]) == (now, veh.id, other) for e in self.collisions):
+            entry["until"], entry["steps"] = now, 1
             self.collisions.append(entry)
 
     def _random_brake(self, veh: _Vehicle, leader: Seen | None, now: float) -> None:
