@@ -3,8 +3,8 @@
 ``aidm sumo SCENARIO|CONFIG.sumocfg [--gui] [--steps N] [--aidm-type TYPE] [--out DIR]``
 runs a shipped scenario (``front-to-rear``, ``dense-motorway``) or a user's SUMO
 configuration, and writes, atomically at the end, into ``DIR``:
-``<name>_<vehicle>.parquet`` per aidm vehicle (the Parquet trace of ``aidm simulate``: ``aidm
-animate``, ``aidm report`` and DuckDB read it), ``<name>.fcd.xml`` and
+``<name>_<vehicle>.parquet`` per aidm vehicle (the Parquet trace of ``aidm simulate``; DuckDB
+and ``aidm.sim.trace.read_parquet`` read it, ``aidm animate`` too with ``--particles``), ``<name>.fcd.xml`` and
 ``<name>.collisions.xml`` (SUMO's own floating-car-data and collision outputs) and
 ``<name>.json`` (the record: options, collisions by cause, teleports, hand-backs, wall times).
 Bad input (unknown scenario, missing or malformed network / route file, unknown vehicle
