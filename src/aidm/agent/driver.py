@@ -8,7 +8,8 @@ scenario hands it: the road and the other vehicle's norms. Per step (docs/model.
 2. one prediction set for the horizon (tournament, noise x ``noise_pred_fac``) and one sampled
    planning-layout observation per particle and step, shared by every policy evaluated this
    step (common random numbers); the policy-independent epistemic value;
-3. extension: shift the plan, CEM (K = 10) over the new last action;
+3. extension: shift the plan, CEM (K = 10) over the new last action (its first distribution:
+   ``planner.extension_sampling``);
 4. surprise of the extended plan -> evidence; if E >= 1 (or without accumulation): full
    re-plan (K = 20) and E := 0;
 5. the first action of the resulting (already pedal-projected) plan is returned.
@@ -109,7 +110,8 @@ def model_parts(params: DriverParams, road, norms, dt: float) -> ModelParts:
         pragmatic=make_pragmatic(
             dt, road, pr.inverse_tau_one_sided, pr.effort_total_acceleration, pr.lane_change_bookkeeping,
             pr.heading_penalty, pr.collision_running_min, pr.severity_form, pr.aborted_min_steps, pr.linger_free_steps,
-            pr.collision_geometry,
+            pr.collision_geometry, pr.collision_gate, pr.safety_after_collision, pr.off_road_adds_lane_cost,
+            pr.horizon_states,
         ),
     )
 
@@ -122,6 +124,8 @@ def _build(params: DriverParams, road, norms, dt: float):
     cem_extend = make_cem(pl.n_policies, n_elite, pl.iterations_extend, pl.elite_statistics)
     cem_replan = make_cem(pl.n_policies, n_elite, pl.iterations_replan, pl.elite_statistics)
     pedals_on, hold = pl.pedals.enabled, pl.pedals.hold_steps
+    before = params.preferences.horizon_states == "before-action"
+    ext_sampling = pl.extension_sampling
 
     def efe(num, ctx, comps):
         """EFE (M,) and the 8 components (M, 8) from the 7 pragmatic sums (M, 7)."""
@@ -145,11 +149,13 @@ def _build(params: DriverParams, road, norms, dt: float):
     def foresee(num, st, particles, key):
         k_pred, k_ov, k_ego = jax.random.split(key, 3)
         ego0 = particles[:, L.EGO].mean(axis=0)
-        ov_pred = predict(num, particles[:, L.OV], k_pred)
+        ov_pred = predict(num, particles[:, L.OV], k_pred)  # (H, N, 7): t+1 .. t+H
+        # the OV at the times of the scored ego states (preferences.horizon_states)
+        ov_scored = jnp.concatenate([particles[None, :, L.OV], ov_pred[:-1]], axis=0) if before else ov_pred
         sd = planning_sds(num)
-        ov_obs = ov_pred + jax.random.normal(k_ov, ov_pred.shape) * sd[L.OV]
+        ov_obs = ov_scored + jax.random.normal(k_ov, ov_pred.shape) * sd[L.OV]
         ego_noise = jax.random.normal(k_ego, (horizon, n, 5)) * sd[L.EGO]
-        epistemic = epistemic_per_step(ov_pred, ov_obs, sd[L.OV], ego_noise, sd[L.EGO]).sum()
+        epistemic = epistemic_per_step(ov_scored, ov_obs, sd[L.OV], ego_noise, sd[L.EGO]).sum()
         ctx = {"ego0": ego0, "ego_noise": ego_noise, "ov_obs": ov_obs, "desired_speed": st.desired_speed, "epistemic": epistemic,
                "shared": shared_terms(ov_obs, ego_noise)}
         summary = {"belief_mean": particles.mean(axis=0), "belief_sd": particles.std(axis=0), "predicted_ov_xy": ov_pred[..., :2]}
@@ -164,9 +170,12 @@ def _build(params: DriverParams, road, norms, dt: float):
         _, (a_end, count_end) = project(num, pedals_on, hold, prefix[:, 0], st.applied_accel, st.neutral_count)
         prefix_out = pragmatic.prefix(num, ctx, prefix)
 
+        prev_last = st.policy[-1:]  # (1, 2) the previous plan's last action
+
         def evaluate_last(raw):
             a, _ = project(num, pedals_on, hold, raw[..., 0], a_end, count_end)
-            dec = jnp.stack([a, raw[..., 1]], axis=-1)
+            w = jnp.broadcast_to(prev_last[..., 1], raw[..., 1].shape) if ext_sampling == "acceleration-only" else raw[..., 1]
+            dec = jnp.stack([a, w], axis=-1)
             if REFERENCE_PATHS:  # score the whole policies (what the prefix shortcut equals)
                 full = jnp.concatenate([jnp.broadcast_to(prefix, (dec.shape[0],) + prefix.shape), dec], axis=1)
                 g, comps = efe(num, ctx, pragmatic(num, ctx, full))
@@ -174,7 +183,8 @@ def _build(params: DriverParams, road, norms, dt: float):
                 g, comps = efe(num, ctx, pragmatic.last_step(num, ctx, prefix_out, dec[:, 0, :]))
             return g, comps, dec
 
-        last, _, comp = cem_extend(num, key, evaluate_last, jnp.zeros((1, 2)), init_sd(num, 1))
+        mean0 = prev_last if ext_sampling == "around-previous" else jnp.zeros((1, 2))
+        last, _, comp = cem_extend(num, key, evaluate_last, mean0, init_sd(num, 1))
         pol = jnp.concatenate([prefix, last], axis=0)
         return pol, comp, ego_rollout(num, dt, ctx["ego0"], pol[None])[0]
 

@@ -120,7 +120,26 @@ class PreferenceParams(StrictModel):
         "'aligned': |dy| <= f d and |dx| <= f L (the code's form); 'heading-aware': the OV's extent rotated into the ego frame (identical for aligned or opposing vehicles)")
     severity_floor: float = param(0.2, "-", "SI Eq. 48, Code", "severity at zero relative speed", ge=0)
     severity_ref_speed: float = param(10.0, "m/s", "Paper, SI Eq. 48", "relative speed of severity 1", gt=0)
-    severity_form: Literal["code", "si"] = param("code", "-", "Code / SI Eq. 48", "|v_e cos th_e - v_o cos th_o| (code) or v_e - v_o cos(dth) (SI)")
+    severity_form: Literal["code", "si", "handbook"] = param(
+        "code", "-", "Code / SI Eq. 48 / a third-party handbook (issue 28, C2)",
+        "'code': floor + (1 - floor) |v_e cos th_e - v_o cos th_o| / ref; 'si': the same with v_e - v_o cos(dth); "
+        "'handbook': max(|v_e cos th_e - v_o cos th_o| / ref, floor)")
+    collision_gate: Literal["none", "path-and-heading"] = param(
+        "none", "-", "our choice; 'path-and-heading' is the released code's single collision function as a third-party line-level comparison reads it (issue 28, C1)",
+        "'none': an imagined collision is any overlap of the inflated boxes; 'path-and-heading': only while the OV is in the path "
+        "(|dy| < conflict_gate_widths x the lateral half extent) and heading the same way (cos(th_o - th_e) > 0)")
+    safety_after_collision: bool = param(
+        True, "-", "our choice (NOT FOUND; issue 28, C3 is False)",
+        "False: a particle pays no safety cost from the step its roll-out first collides (the collision cost already books it)")
+    off_road_adds_lane_cost: bool = param(
+        False, "-", "our choice (NOT FOUND); True reads the deposit's +16 000 per appended off-road step (issue 28, C8)",
+        "an off-road step costs g_LL (False) or g_LL plus the lane cost at that position, g_LL + g_LC (True)")
+    horizon_states: Literal["after-action", "before-action"] = param(
+        "after-action", "-", "our choice (SI Eq. 14: o_tau with a_tau-1); 'before-action' reads the deposit's plotted plans "
+        "and particle fans (current state + 29 predicted; issue 28, C9a)",
+        "which H states a policy is scored on: the states after each of its H actions (t+1 ... t+H), or the current state and "
+        "the states before each later action (t ... t+H-1; the last action's consequence is not scored), each paired with the "
+        "action taken from it; the OV's predicted observations are aligned the same way")
     inverse_tau_mean: float = param(0.2, "1/s", "SI Eq. 48 (Markkula 2016)", "preferred inverse tau", gt=0)
     inverse_tau_sd: float = param(0.125, "1/s", "SI Eq. 48", "sd of the inverse-tau preference", gt=0)
     inverse_tau_one_sided: bool = param(True, "-", "Code (reward.py:272)", "only closing faster than the mean costs")
@@ -141,6 +160,11 @@ class PlannerParams(StrictModel):
     iterations_replan: int = param(20, "-", "Code (SI §1.2)", "CEM iterations for a full re-plan", ge=1)
     a_sd_init: float = param(5.0, "m/s^2", "Paper", "first-iteration sd of sampled accelerations", gt=0)
     w_sd_init: float = param(0.1, "rad/s", "Paper", "first-iteration sd of sampled steering rates", gt=0)
+    extension_sampling: Literal["fresh", "around-previous", "acceleration-only"] = param(
+        "fresh", "-", "our choice (NOT FOUND; the paper: 'the policy selection mechanism' for the last action; issue 28, C9b/C9c)",
+        "the extension's first CEM distribution for the new last action: N(0, a_sd_init^2) x N(0, w_sd_init^2) ('fresh'), the same "
+        "spread around the previous plan's last action ('around-previous'), or only the acceleration sampled, the steering rate "
+        "held at the previous last action's ('acceleration-only')")
     elite_statistics: Literal["raw", "projected"] = param(
         "raw", "-", "our choice (NOT FOUND); see docs/model_choices.md", "refit the sampling distribution to the elites' raw samples or to their pedal-projected versions")
     min_sd: float = param(0.0, "action units", "our choice (NOT FOUND; TrackB 0.001)", "floor on CEM sampling sd", ge=0)

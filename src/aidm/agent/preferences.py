@@ -140,18 +140,34 @@ def shared_terms(ov_obs, ego_noise):
 def make_pragmatic(dt: float, road, one_sided: bool,
                    effort_total: bool, bookkeeping: bool, heading_penalty: bool, running_min: bool,
                    severity_form: str, aborted_min_steps: int, linger_free_steps: int,
-                   collision_geometry: str = "heading-aware"):
-    """Build the pragmatic-value function for a road (``aidm.world.road.StraightRoad``, static)."""
+                   collision_geometry: str = "heading-aware", collision_gate: str = "none",
+                   safety_after_collision: bool = True, off_road_adds_lane_cost: bool = False,
+                   horizon_states: str = "after-action"):
+    """Build the pragmatic-value function for a road (``aidm.world.road.StraightRoad``, static).
+
+    The switches after ``collision_geometry`` are the readings of issue 28 (docs/identification.md;
+    each a ``PreferenceParams`` field of the same name, whose defaults keep the earlier behaviour):
+    ``collision_gate`` ("none" | "path-and-heading"), ``safety_after_collision``,
+    ``off_road_adds_lane_cost`` and ``horizon_states`` ("after-action": a policy of H actions is
+    scored on the H states after them; "before-action": on the current state and the states before
+    each later action, so the last action's consequence is not scored; the caller aligns the OV's
+    predicted observations, ``ctx["ov_obs"]``, with the same times).
+    """
+    before = horizon_states == "before-action"
+    if horizon_states not in ("after-action", "before-action"):
+        raise ValueError(f"horizon_states: unknown reading {horizon_states!r}")
     c_np, d_np = road.lane_arrays()
     lanes = (jnp.asarray(c_np), jnp.asarray(d_np), road.lane_width)
     edge_right, edge_left = road.edge_right_y, road.edge_left_y
 
     def initial_carry(num, y0, m: int, n: int):
         """Carry at the start of a roll-out: running collision minimum (M, N) = 0 (the
-        identity, every value is <= 0), straddle count (M,), lane before the straddle (M,)."""
+        identity, every value is <= 0), straddle count (M,), lane before the straddle (M,),
+        whether the particle's roll-out has collided yet (M, N). With ``before-action`` the
+        current state is the window's first scored state and is counted there, not here."""
         _, lane0, straddle0 = lane_cost(num, lanes, y0)
-        count = jnp.where(straddle0, 1, 0) * jnp.ones(m, dtype=jnp.int32)
-        return jnp.zeros((m, n)), count, jnp.broadcast_to(lane0, (m,))
+        count = jnp.where(straddle0 & (not before), 1, 0) * jnp.ones(m, dtype=jnp.int32)
+        return jnp.zeros((m, n)), count, jnp.broadcast_to(lane0, (m,)), jnp.zeros((m, n), dtype=bool)
 
     def bookkeeping_cost(num, straddle, lane, count, lane_before):
         """(M, T) aborted-lane-change and lingering penalties; returns (cost, count, lane)."""
@@ -180,7 +196,7 @@ def make_pragmatic(dt: float, road, one_sided: bool,
         ``initial_carry`` or a previous segment. Returns ((M, 7) sums, carry).
         """
         pr, vp = num.preferences, num.vehicle
-        cm_in, count_in, lane_in = carry
+        cm_in, count_in, lane_in, hit_in = carry
         a, w = actions[..., 0], actions[..., 1]
 
         # Speed term averaged over the particles' noise draws n: mean_N (v + n - v_d)^2 =
@@ -204,7 +220,7 @@ def make_pragmatic(dt: float, road, one_sided: bool,
         lane, nearest, straddle = lane_cost(num, lanes, y)
         half_d = vp.width / 2
         off_road = (y - half_d < edge_right) | (y + half_d > edge_left)
-        lateral = jnp.where(off_road, pr.g_leave_road, lane)
+        lateral = jnp.where(off_road, pr.g_leave_road + (lane if off_road_adds_lane_cost else 0.0), lane)
         count, lane_before = count_in, lane_in
         if bookkeeping:
             extra, count, lane_before = bookkeeping_cost(num, straddle & ~off_road, nearest, count_in, lane_in)
@@ -257,13 +273,18 @@ def make_pragmatic(dt: float, road, one_sided: bool,
         else:
             half_lat, half_lon = d, length
         collide = (jnp.abs(lat) <= box * half_lat) & (jnp.abs(lon) <= box * half_lon)
-        if severity_form == "code":
+        if severity_form in ("code", "handbook"):
             rel_speed = jnp.abs(ev * cos_e - v_o * cos_o)
         else:
             # SI Eq. 48 is unfloored; floored at 0 so no component can exceed 0 (our choice).
             rel_speed = jnp.maximum(ev - v_o * rel, 0.0)
-        sev = pr.severity_floor + (1 - pr.severity_floor) * rel_speed / pr.severity_ref_speed
+        if severity_form == "handbook":
+            sev = jnp.maximum(rel_speed / pr.severity_ref_speed, pr.severity_floor)
+        else:
+            sev = pr.severity_floor + (1 - pr.severity_floor) * rel_speed / pr.severity_ref_speed
         in_path = (lon > 0) & (jnp.abs(lat) < pr.conflict_gate_widths * half_lat)
+        if collision_gate == "path-and-heading":
+            collide = collide & (jnp.abs(lat) < pr.conflict_gate_widths * half_lat) & (rel > 0)
         phi, dphi, _ = looming(lon, v_c, 0.0, d)
         inv_tau = dphi / phi
         if one_sided:
@@ -284,21 +305,42 @@ def make_pragmatic(dt: float, road, one_sided: bool,
         d_react = lon - v_ov_lon**2 / (2 * a_test) - ev * pr.t_react - 0.5 * a_e * pr.t_react**2
         room = jnp.maximum(d_react - box * length, 0.0)
         unsafe = jnp.maximum(v_react, 0.0) ** 2 > 2 * pr.ego_max_brake * room
-        safety = jnp.where(brake_ok & unsafe, pr.safety_factor * pr.g_collision * sev, 0.0)
+        charged = brake_ok & unsafe
+        hit_out = hit_in
+        if not safety_after_collision:
+            # collided at this step or earlier in the roll-out (the carry holds earlier segments)
+            hit = (jnp.cumsum(collide.astype(jnp.int32), axis=0) > 0) | hit_in[None]
+            charged = charged & ~hit
+            hit_out = hit[-1]
+        safety = jnp.where(charged, pr.safety_factor * pr.g_collision * sev, 0.0)
         coll_safety = coll_sum + safety.mean(-1).sum(0)
 
         gaze = jnp.zeros_like(speed)
         sums = jnp.stack([speed, effort, steering, lateral, heading, gaze, coll_safety], axis=-1)
-        return sums, (cm_out, count, lane_before)
+        return sums, (cm_out, count, lane_before, hit_out)
 
     def shared_of(ctx):
         # Computed once per time step when the caller put them in ctx (the driver does);
         # otherwise here, inside whatever is being compiled.
         return ctx["shared"] if "shared" in ctx else shared_terms(ctx["ov_obs"], ctx["ego_noise"])
 
+    def scored_states(ego0, ego, ego_tm):
+        """The scored states of roll-outs ego (M, T, 5) / ego_tm (T, M) from ego0 (5,): the
+        states after each action ('after-action'), or ego0 and the states before each later
+        action ('before-action': ego0, ego[:, :-1])."""
+        if not before:
+            return ego, ego_tm
+        m = ego.shape[0]
+        start = jnp.broadcast_to(ego0, (m, 1, 5))
+        ego_b = jnp.concatenate([start, ego[:, :-1]], axis=1)
+        s0, c0 = sincos(ego0[2])
+        first = {"sin": s0, "cos": c0, "x": ego0[0], "y": ego0[1], "v": ego0[4]}
+        tm_b = {k: jnp.concatenate([jnp.broadcast_to(first[k], (1, m)), v[:-1]], axis=0) for k, v in ego_tm.items()}
+        return ego_b, tm_b
+
     def pragmatic(num, ctx, policies):
         """(M, 7) components of full (M, H, 2) policies."""
-        ego, ego_tm = ego_rollout(num, dt, ctx["ego0"], policies, step_major=True)
+        ego, ego_tm = scored_states(ctx["ego0"], *ego_rollout(num, dt, ctx["ego0"], policies, step_major=True))
         carry = initial_carry(num, ctx["ego0"][1], policies.shape[0], ctx["ov_obs"].shape[1])
         sums, _ = segment(num, ctx["desired_speed"], ctx["ego_noise"], shared_of(ctx), ego, policies, carry, ego_tm)
         return sums
@@ -306,19 +348,21 @@ def make_pragmatic(dt: float, road, one_sided: bool,
     def prefix(num, ctx, actions):
         """Score the shared first H-1 actions (H-1, 2) once: (sums (7,), carry, last ego state)."""
         pols = actions[None]
-        ego, ego_tm = ego_rollout(num, dt, ctx["ego0"], pols, step_major=True)
+        ego_after, ego_tm = ego_rollout(num, dt, ctx["ego0"], pols, step_major=True)
+        ego, ego_tm = scored_states(ctx["ego0"], ego_after, ego_tm)
         carry = initial_carry(num, ctx["ego0"][1], 1, ctx["ov_obs"].shape[1])
         sh = jax.tree_util.tree_map(lambda x: x[:-1], shared_of(ctx))
         sums, carry = segment(num, ctx["desired_speed"], ctx["ego_noise"][:-1], sh, ego, pols, carry, ego_tm)
-        return sums[0], carry, ego[0, -1]
+        return sums[0], carry, ego_after[0, -1]
 
     def last_step(num, ctx, prefix_out, last):
         """(M, 7) components of the policies prefix + last (M, 2); equal to ``pragmatic`` on them."""
-        sums0, (cm, count, lane_before), ego_end = prefix_out
+        sums0, (cm, count, lane_before, hit), ego_end = prefix_out
         m = last.shape[0]
         pols = last[:, None, :]
-        ego, ego_tm = ego_rollout(num, dt, ego_end, pols, step_major=True)
-        carry = (jnp.broadcast_to(cm, (m,) + cm.shape[1:]), jnp.broadcast_to(count, (m,)), jnp.broadcast_to(lane_before, (m,)))
+        ego, ego_tm = scored_states(ego_end, *ego_rollout(num, dt, ego_end, pols, step_major=True))
+        carry = (jnp.broadcast_to(cm, (m,) + cm.shape[1:]), jnp.broadcast_to(count, (m,)), jnp.broadcast_to(lane_before, (m,)),
+                 jnp.broadcast_to(hit, (m,) + hit.shape[1:]))
         sh = jax.tree_util.tree_map(lambda x: x[-1:], shared_of(ctx))
         sums, _ = segment(num, ctx["desired_speed"], ctx["ego_noise"][-1:], sh, ego, pols, carry, ego_tm)
         return sums + sums0[None, :]
