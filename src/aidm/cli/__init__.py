@@ -14,6 +14,7 @@ Commands (module of ``aidm.cli`` in brackets):
   aidm reproduce --profile P    run the quick, paper or sensitivity spec, then the report  [sweep]
   aidm gsa SPEC                 a global sensitivity design (Morris/Sobol) and its indices  [fit]
   aidm fit SPEC                 calibrate parameters to the human data  [fit]
+  aidm identify SPEC            score candidate readings with the pre-registered loss  [identify]
 
 ``aidm.cli.common`` holds the input handling every command shares (``InputError`` and the
 one-line error with exit code 2, ``--config`` / ``--set``, number formatting, tables);

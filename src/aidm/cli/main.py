@@ -14,7 +14,7 @@ import typer
 from typer.core import TyperGroup
 from typer.exceptions import TyperException
 
-from aidm.cli import animate, bench, config, fit, results, simulate, sweep, validate
+from aidm.cli import animate, bench, config, fit, identify, results, simulate, sweep, validate
 from aidm.cli.common import EXIT_BAD_INPUT, print_error
 
 
@@ -63,6 +63,7 @@ COMMANDS = (
     ("reproduce", sweep.reproduce_command),
     ("fit", fit.fit_command),
     ("gsa", fit.gsa_command),
+    ("identify", identify.identify_command),
 )
 for _name, _callback in COMMANDS:
     app.command(_name)(_callback)

@@ -1,0 +1,393 @@
+"""``aidm identify``: score candidate readings of the open model choices with the loss that
+``docs/identification.md`` pre-registered (issue 28).
+
+An identification spec (TOML)::
+
+    name = "stage1"
+    stage = "s1"          # "s1": the two deposited per-step runs; "train": s1 + the 14 odd-numbered
+                          # front-to-rear conditions (20 and 10 m/s)
+    seeds = 8             # repetitions 0 .. seeds-1 per condition, the same for every candidate
+    bootstrap = 200       # paired bootstrap replicates over the repetition index
+
+    [[candidates]]        # the first candidate named "base" is the paired reference
+    name = "base"
+
+    [[candidates]]
+    name = "C2"
+    reading = "severity max(dv / 10, 0.2)"
+    overrides = { "preferences.severity_form" = "handbook" }
+
+How it works:
+
+- every candidate is an ordinary experiment spec (the ``paper`` spec's front-to-rear block name,
+  variant ``full``, preset ``published``, the candidate's overrides on top), run by ``run_sweep``
+  into one results folder: runs already stored are reused (resumable), and a run's seed depends
+  only on (scenario, condition, variant, repetition), so every candidate runs on the **same
+  seeds** (common random numbers);
+- per run: the stage-1 quantities of ``validate.run_increments`` (median lambda-scaled surprise
+  before the onset, from detection to the first re-plan, over the 5 steps after it; the first
+  re-plan after onset) and, for grid conditions, the first re-plan after onset and the outcome
+  class;
+- the loss terms of the pre-registration (``s1_terms``, ``grid_terms``), each candidate's loss
+  on the original runs, its bootstrap SD, and the bootstrap SD of the paired difference to
+  ``base`` (one index draw per replicate, applied to every condition and every candidate);
+- outputs in the results folder: ``identification.json`` (everything, per-term values and
+  per-run figures included) and ``identification.csv`` (one row per candidate), written
+  atomically.
+
+Units: increments are lambda x surprise (dimensionless, the deposit's ``Pragmatic`` column);
+times in s after the lead's onset; loss terms dimensionless (module ``TERM_SCALES``).
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+import math
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Callable, Sequence
+
+import numpy as np
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
+
+from aidm.analysis import front_to_rear as f2r
+from aidm.experiments import validate as V
+from aidm.experiments.expand import expand
+from aidm.experiments.spec import LoadedSpec, SpecError, parse_spec
+from aidm.experiments.store import Store
+from aidm.io import json_safe
+
+STAGES = ("s1", "train")
+REPLAN_STEP = 0.2
+"""s: one step; a re-plan term of 1 is one step off."""
+MISSING_LOG_RATIO = math.log(10.0)
+"""Cost of a missing increment phase (e.g. no re-plan after the onset)."""
+MISSING_REPLAN_STEPS = 5.0
+"""Cost of a missing re-plan (5 steps, 1 s)."""
+TVD_SCALE = V.TVD_BOUND
+PHASES = ("pre", "to_replan", "after_replan")
+TRAIN_SPEEDS = (20.0, 10.0)
+"""The odd-numbered conditions of aidm/data/targets (exp 1, 3, ..., 27) are 20 and 10 m/s."""
+VALIDATION_SPEEDS = (25.0, 15.0)
+MAX_SEEDS = 256
+MAX_BOOTSTRAP = 10000
+
+
+class IdentifyError(ValueError):
+    """Bad identification spec (one-line message naming the field)."""
+
+
+class Candidate(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True)
+    name: str = Field(min_length=1, max_length=40, pattern=r"^[A-Za-z0-9_.+-]+$")
+    reading: str = ""
+    overrides: dict[str, Any] = Field(default_factory=dict)
+
+
+class IdentifySpec(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True)
+    name: str = Field(default="identify", min_length=1, pattern=r"^[A-Za-z0-9_.+-]+$")
+    description: str = ""
+    stage: str = "s1"
+    seeds: int = Field(default=8, ge=1, le=MAX_SEEDS)
+    bootstrap: int = Field(default=200, ge=0, le=MAX_BOOTSTRAP)
+    bootstrap_seed: int = Field(default=0, ge=0)
+    candidates: list[Candidate] = Field(min_length=1)
+
+    @field_validator("stage")
+    @classmethod
+    def _stage(cls, v: str) -> str:
+        if v not in STAGES:
+            raise ValueError(f"unknown stage {v!r}; choose from {', '.join(STAGES)}")
+        return v
+
+    @field_validator("candidates")
+    @classmethod
+    def _unique(cls, v: list[Candidate]) -> list[Candidate]:
+        names = [c.name for c in v]
+        dup = sorted({n for n in names if names.count(n) > 1})
+        if dup:
+            raise ValueError(f"candidate names must be unique: {', '.join(dup)}")
+        return v
+
+
+def parse_identify(data: dict[str, Any], where: str = "identify") -> IdentifySpec:
+    """Validate a spec dict; every candidate's overrides are resolved once, so a wrong key or
+    value is reported before anything runs."""
+    try:
+        spec = IdentifySpec.model_validate(data)
+    except ValidationError as err:
+        e = err.errors()[0]
+        loc = ".".join(str(x) for x in e["loc"]) or "spec"
+        msg = e["msg"].removeprefix("Value error, ")
+        raise IdentifyError(f"{where}: {loc}: {msg}") from None
+    for c in spec.candidates:
+        try:
+            candidate_spec(spec, c)
+        except SpecError as e:
+            raise IdentifyError(f"{where}: candidates.{c.name}.overrides: {e}") from None
+    return spec
+
+
+def load_identify(path: str | Path) -> IdentifySpec:
+    """Read a spec file, or a shipped spec by name (``aidm/experiments/identifications``)."""
+    p = Path(path)
+    if not p.exists() and not p.suffix:
+        from importlib import resources
+
+        shipped = resources.files("aidm").joinpath("experiments", "identifications", f"{path}.toml")
+        if shipped.is_file():
+            return parse_identify(tomllib.loads(shipped.read_text()), where=str(path))
+    if not p.is_file():
+        raise IdentifyError(f"spec: no such file or shipped identification spec: {path}")
+    try:
+        data = tomllib.loads(p.read_text())
+    except tomllib.TOMLDecodeError as e:
+        raise IdentifyError(f"spec: {p}: not valid TOML ({e})") from None
+    return parse_identify(data, where=str(p))
+
+
+def blocks_of(stage: str, seeds: int) -> list[dict[str, Any]]:
+    """The sweep blocks of a stage: the two per-step conditions, and for ``train`` the 14
+    odd-numbered grid conditions (the ``paper`` spec's front-to-rear block, so its run keys)."""
+    blocks = []
+    for _exp, (speed, gap) in sorted(V.EVIDENCE_CONDITIONS.items()):
+        blocks.append({"name": "front-to-rear", "scenario": "front-to-rear", "repetitions": seeds, "variants": ["full"],
+                       "kwargs": {"speed": speed, "gap": gap}})
+    if stage == "train":
+        blocks.append({"name": "front-to-rear", "scenario": "front-to-rear", "repetitions": seeds, "variants": ["full"],
+                       "grid": {"gap": list(V.GAPS), "speed": list(TRAIN_SPEEDS)}})
+    return blocks
+
+
+def candidate_spec(spec: IdentifySpec, cand: Candidate) -> LoadedSpec:
+    data: dict[str, Any] = {"name": f"identify-{cand.name}", "preset": "published",
+                            "description": f"aidm identify {spec.name}: candidate {cand.name}",
+                            "blocks": blocks_of(spec.stage, spec.seeds)}
+    if cand.overrides:
+        data["overrides"] = dict(cand.overrides)
+    return parse_spec(data, source=f"candidate {cand.name}", default_name="identify")
+
+
+# ----------------------------------------------------------------------------- per-run figures
+
+
+@dataclass
+class RunFigures:
+    """What the loss reads from one stored run."""
+
+    speed: float
+    gap: float
+    repetition: int
+    increments: dict[str, float | None] = field(default_factory=dict)  # phase -> median (lambda-scaled)
+    replan_after_onset: float | None = None  # s
+    outcome: str | None = None
+    replan_times: list[float] = field(default_factory=list)  # every re-plan, s (diagnostic)
+
+
+def run_figures(item: "V._Stored") -> RunFigures:
+    row = item.row
+    fig = RunFigures(float(row["speed"]), float(row["gap"]), int(item.run.repetition),
+                     replan_after_onset=row.get("first_replan_after_onset"), outcome=row.get("outcome") or "none")
+    if (fig.speed, fig.gap) in V.EVIDENCE_CONDITIONS.values():
+        cols = item.columns()
+        rate = 10.0 ** item.run.params.accumulator.log10_rate
+        k_onset = int(np.argmax(cols["other_a"].astype(float) < f2r.ONSET_ACCEL))
+        ph = V.run_increments(cols, rate, float(cols["t"][k_onset]), row.get("perception_delay"))
+        fig.increments = {k: (float(np.median(ph[k])) if len(ph[k]) else None) for k in PHASES}
+        fig.replan_after_onset = ph["replan_after_onset"]
+        t = np.round(cols["t"].astype(float), 6)
+        fig.replan_times = [float(x) for x in t[cols["replanned"].astype(bool)]]
+    return fig
+
+
+# ----------------------------------------------------------------------------- loss terms
+
+
+def _median(values) -> float | None:
+    v = [float(x) for x in values if x is not None and np.isfinite(x)]
+    return float(np.median(v)) if v else None
+
+
+def _by_condition(figs: Sequence[RunFigures]) -> dict[tuple[float, float], dict[int, RunFigures]]:
+    out: dict[tuple[float, float], dict[int, RunFigures]] = {}
+    for f in figs:
+        out.setdefault((f.speed, f.gap), {})[f.repetition] = f
+    return out
+
+
+def _pick(runs: dict[int, RunFigures], idx: Sequence[int]) -> list[RunFigures]:
+    return [runs[i] for i in idx if i in runs]
+
+
+def s1_terms(by_cond, idx: Sequence[int], deposit: dict[int, dict[str, Any]]) -> dict[str, float]:
+    """The 8 stage-1 terms (module doc of docs/identification.md) on the repetitions ``idx``."""
+    terms: dict[str, float] = {}
+    for exp, cond in sorted(V.EVIDENCE_CONDITIONS.items()):
+        runs = _pick(by_cond.get(cond, {}), idx)
+        dep = deposit[exp]
+        for q in PHASES:
+            ours = _median(r.increments.get(q) for r in runs)
+            ref = float(np.median(dep[q])) if len(dep[q]) else None
+            terms[f"e{exp}.{q}"] = (abs(math.log(ours / ref)) if ours and ref and ours > 0 and ref > 0 else MISSING_LOG_RATIO)
+        ours_rp = _median(r.replan_after_onset for r in runs)
+        ref_rp = dep["replan_after_onset"]
+        terms[f"e{exp}.replan"] = (abs(ours_rp - ref_rp) / REPLAN_STEP if ours_rp is not None and ref_rp is not None
+                                   else MISSING_REPLAN_STEPS)
+    return terms
+
+
+def grid_terms(by_cond, idx: Sequence[int], speeds: Sequence[float]) -> dict[str, float]:
+    """``g_rp`` and ``g_out`` of the front-to-rear conditions at ``speeds`` (all gaps)."""
+    targets = V._targets()
+    terms: dict[str, float] = {}
+    for speed in speeds:
+        for gap in V.GAPS:
+            runs = _pick(by_cond.get((speed, gap), {}), idx)
+            tg = targets[(speed, gap)]
+            name = f"exp{tg['exp']}"
+            rp = _median(r.replan_after_onset for r in runs)
+            lo, hi = V._target_range(tg["replan_after_onset_s"])
+            terms[f"{name}.replan"] = (max(lo - rp, rp - hi, 0.0) / REPLAN_STEP if rp is not None else MISSING_REPLAN_STEPS)
+            dep = {c: float(tg[c]) for c in V.OUTCOME_CLASSES}
+            terms[f"{name}.outcome"] = (V.total_variation(V.outcome_shares([r.outcome or "none" for r in runs]), dep) / TVD_SCALE
+                                        if runs else 1.0 / TVD_SCALE)
+    return terms
+
+
+def losses(by_cond, idx: Sequence[int], stage: str, deposit) -> dict[str, float]:
+    """S1 and (stage ``train``) L_train on the repetitions ``idx``."""
+    s1 = s1_terms(by_cond, idx, deposit)
+    out = {"S1": float(np.mean(list(s1.values())))}
+    if stage == "train":
+        g = grid_terms(by_cond, idx, TRAIN_SPEEDS)
+        out["L_train"] = float(np.mean(list(s1.values()) + list(g.values())))
+    return out
+
+
+def deposit_phases() -> dict[int, dict[str, Any]]:
+    return {exp: V.deposit_increments(exp) for exp in V.EVIDENCE_CONDITIONS}
+
+
+# ----------------------------------------------------------------------------- the identification
+
+
+@dataclass
+class CandidateResult:
+    name: str
+    reading: str
+    overrides: dict[str, Any]
+    n: dict[str, int]  # condition label -> stored runs
+    loss: dict[str, float]
+    sd: dict[str, float]
+    diff_sd: dict[str, float]  # SD of the paired difference to base
+    diff: dict[str, float]  # loss - base loss on the original runs
+    terms: dict[str, float]
+    figures: dict[str, Any]
+
+
+def identify(spec: IdentifySpec, results: str | Path, *, jobs: int | None = None, executor: str = "local",
+             scheduler: str | None = None, progress: bool = True, only: Sequence[str] | None = None,
+             run: bool = True, on_candidate: Callable[[str], None] | None = None) -> list[CandidateResult]:
+    """Run (unless ``run`` is False) and score the candidates (``only``: a subset by name;
+    ``base`` is always scored when present, as the paired reference)."""
+    from aidm.experiments.sweep import run_sweep
+
+    names = [c.name for c in spec.candidates]
+    if only:
+        unknown = [o for o in only if o not in names]
+        if unknown:
+            raise IdentifyError(f"only: unknown candidate(s) {', '.join(unknown)}; the spec has {', '.join(names)}")
+    chosen = [c for c in spec.candidates if not only or c.name in only or c.name == "base"]
+    loaded = {c.name: candidate_spec(spec, c) for c in chosen}
+    if run:
+        for c in chosen:
+            if on_candidate:
+                on_candidate(c.name)
+            run_sweep(loaded[c.name], results, jobs=jobs, executor=executor, scheduler=scheduler, progress=progress)
+    store = Store(results)
+    deposit = deposit_phases()
+    figs = {c.name: _by_condition([run_figures(s) for s in V._stored(store, expand(loaded[c.name]))]) for c in chosen}
+    full = list(range(spec.seeds))
+    rng = np.random.default_rng(spec.bootstrap_seed)
+    draws = [rng.integers(0, spec.seeds, spec.seeds) for _ in range(spec.bootstrap)]
+    boot = {c.name: [losses(figs[c.name], d, spec.stage, deposit) for d in draws] for c in chosen}
+    out = []
+    base = "base" if "base" in figs else None
+    for c in chosen:
+        by = figs[c.name]
+        loss = losses(by, full, spec.stage, deposit)
+        terms = s1_terms(by, full, deposit)
+        if spec.stage == "train":
+            terms.update(grid_terms(by, full, TRAIN_SPEEDS))
+        sd = {k: (float(np.std([b[k] for b in boot[c.name]], ddof=1)) if len(draws) > 1 else float("nan")) for k in loss}
+        diff, diff_sd = {}, {}
+        if base is not None:
+            base_loss = losses(figs[base], full, spec.stage, deposit)
+            diff = {k: loss[k] - base_loss[k] for k in loss}
+            diff_sd = {k: (float(np.std([b[k] - bb[k] for b, bb in zip(boot[c.name], boot[base])], ddof=1))
+                           if len(draws) > 1 else float("nan")) for k in loss}
+        figures: dict[str, Any] = {}
+        for exp, cond in sorted(V.EVIDENCE_CONDITIONS.items()):
+            runs = list(by.get(cond, {}).values())
+            figures[f"e{exp}"] = {
+                **{q: _median(r.increments.get(q) for r in runs) for q in PHASES},
+                "replan_after_onset": _median(r.replan_after_onset for r in runs),
+                "replans_median_count": _median(len(r.replan_times) for r in runs),
+                "replan_times_rep0": by.get(cond, {}).get(0).replan_times if 0 in by.get(cond, {}) else None,
+                "outcomes": V.outcome_shares([r.outcome or "none" for r in runs]) if runs else {},
+            }
+        n = {f"{s:g}/{g:g}": len(r) for (s, g), r in sorted(by.items())}
+        out.append(CandidateResult(c.name, c.reading, dict(c.overrides), n, loss, sd, diff_sd, diff, terms, figures))
+    return out
+
+
+def deposit_figures() -> dict[str, Any]:
+    dep = deposit_phases()
+    from aidm.analysis import source_data
+
+    return {f"e{exp}": {**{q: (float(np.median(dep[exp][q])) if len(dep[exp][q]) else None) for q in PHASES},
+                        "replan_after_onset": dep[exp]["replan_after_onset"],
+                        "replan_times": [float(x) for x in source_data.deposit_rewards(exp).replan_times]}
+            for exp in V.EVIDENCE_CONDITIONS}
+
+
+def table_rows(spec: IdentifySpec, res: Sequence[CandidateResult]) -> list[dict[str, Any]]:
+    rows = []
+    for r in res:
+        row: dict[str, Any] = {"candidate": r.name, "reading": r.reading,
+                               "overrides": "; ".join(f"{k}={v}" for k, v in r.overrides.items()),
+                               "n_min": min(r.n.values()) if r.n else 0}
+        for k in r.loss:
+            row[k] = r.loss[k]
+            row[f"{k}_sd"] = r.sd[k]
+            row[f"{k}_minus_base"] = r.diff.get(k)
+            row[f"{k}_paired_sd"] = r.diff_sd.get(k)
+        for e, f in r.figures.items():
+            for q in (*PHASES, "replan_after_onset", "replans_median_count"):
+                row[f"{e}.{q}"] = f[q]
+            row[f"{e}.replans_rep0"] = " ".join(f"{t:g}" for t in (f["replan_times_rep0"] or []))
+        rows.append(row)
+    return rows
+
+
+def write_outputs(spec: IdentifySpec, res: Sequence[CandidateResult], results: str | Path) -> dict[str, Path]:
+    from aidm.io import write_text_atomic
+
+    results = Path(results)
+    rows = table_rows(spec, res)
+    buf = io.StringIO()
+    keys = list(dict.fromkeys(k for r in rows for k in r))
+    w = csv.DictWriter(buf, fieldnames=keys)
+    w.writeheader()
+    for r in rows:
+        w.writerow({k: ("" if r.get(k) is None else r.get(k)) for k in keys})
+    paths = {"csv": results / "identification.csv", "json": results / "identification.json"}
+    write_text_atomic(paths["csv"], buf.getvalue())
+    doc = {"spec": spec.model_dump(), "deposit": deposit_figures(),
+           "candidates": [json_safe(r.__dict__) for r in res]}
+    write_text_atomic(paths["json"], json.dumps(json_safe(doc), indent=2, default=str))
+    return paths
