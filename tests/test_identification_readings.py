@@ -205,3 +205,40 @@ def test_extension_sampling(tools, f2r, sampling):
         assert abs(last[1]) < 1e-3
     else:
         assert last[1] == pytest.approx(0.05, abs=1e-3)
+
+
+def test_linear_linger_growth(tools, f2r):
+    """C8b: with 'linear' growth a straddle step with consecutive count c > 9 costs
+    2 g_LC x (c - 9) on top of g_LC; 'constant' charges 2 g_LC for every such step."""
+    h = 14
+    ov = np.zeros((h, N, 7))
+    ov[..., 0] = -500.0
+    ov[..., 4] = 15.0
+    ctx = tools.make_ctx([0.0, 1.825, 0.0, 0.0, 15.0], ov, np.zeros((h, N, 5)), 15.0)  # on the lane line all along
+    zeros = jnp.zeros((1, h, 2))
+    const, num_c = _prag(tools, f2r)
+    lin, num_l = _prag(tools, f2r, linger_growth="linear")
+    c = float(np.asarray(const(num_c, ctx, zeros))[0, 3])
+    li = float(np.asarray(lin(num_l, ctx, zeros))[0, 3])
+    # the start straddles (count 1), so the scored steps have counts 2 .. h + 1
+    counts = np.arange(2, h + 2)
+    over = np.clip(counts - 9, 0, None)
+    assert c == pytest.approx(-1000.0 * h - 2000.0 * np.count_nonzero(over))
+    assert li == pytest.approx(-1000.0 * h - 2000.0 * over.sum())
+
+
+def test_linear_lane_cost_toward_the_road_edge(tools, f2r):
+    """C8c: beyond x0 on the road-edge side (no lane marker there) the lane cost keeps growing
+    as |y_rel| / x0 x g_LC; toward the neighbouring lane it stays clamped at g_LC."""
+    zeros = jnp.zeros((M, H, 2))
+    clamp, num_c = _prag(tools, f2r)
+    lin, num_l = _prag(tools, f2r, edge_lane_cost="linear")
+    x0 = (3.65 - 1.72) / 2
+    # 0.96 m right of lane 0's centre is inside x0: equal; the road's body-on-edge test is at 0.965
+    for y in (-0.5, 0.96, 1.2):  # inside the lane, and past x0 toward the neighbouring lane
+        ctx = _ctx(tools, _far_ov(), ego0=(0.0, y, 0.0, 0.0, 15.0))
+        assert np.asarray(lin(num_l, ctx, zeros))[0, 3] == pytest.approx(np.asarray(clamp(num_c, ctx, zeros))[0, 3])
+    # with the off-road cost added to the lane cost, an off-road step past the edge grows with |y|
+    both, num_b = _prag(tools, f2r, edge_lane_cost="linear", off_road_adds_lane_cost=True)
+    ctx = _ctx(tools, _far_ov(), ego0=(0.0, -1.2, 0.0, 0.0, 15.0))
+    assert np.asarray(both(num_b, ctx, zeros))[0, 3] == pytest.approx(H * -(15000.0 + 1000.0 * 1.2 / x0))

@@ -111,7 +111,7 @@ def model_parts(params: DriverParams, road, norms, dt: float) -> ModelParts:
             dt, road, pr.inverse_tau_one_sided, pr.effort_total_acceleration, pr.lane_change_bookkeeping,
             pr.heading_penalty, pr.collision_running_min, pr.severity_form, pr.aborted_min_steps, pr.linger_free_steps,
             pr.collision_geometry, pr.collision_gate, pr.safety_after_collision, pr.off_road_adds_lane_cost,
-            pr.horizon_states,
+            pr.horizon_states, pr.linger_growth, pr.edge_lane_cost,
         ),
     )
 

@@ -113,6 +113,14 @@ class PreferenceParams(StrictModel):
     aborted_min_steps: int = param(2, "steps", "Code via Review ('> 1.5 steps')", "straddle steps that make a return an abort", ge=1)
     linger_factor: float = param(2.0, "x g_LC", "Code via Review", "per step straddling beyond linger_free_steps", ge=0)
     linger_free_steps: int = param(9, "steps", "Code via Review", "consecutive straddle steps without the linger penalty", ge=0)
+    linger_growth: Literal["constant", "linear"] = param(
+        "constant", "-", "our choice (NOT FOUND); 'linear' reads the deposit's appended straddle steps costing 1000, 3000, 5000, ... (issue 28, C8b)",
+        "the lingering penalty of a straddle step with consecutive count c > linger_free_steps: linger_factor x g_LC ('constant') "
+        "or linger_factor x g_LC x (c - linger_free_steps) ('linear')")
+    edge_lane_cost: Literal["clamped", "linear"] = param(
+        "clamped", "-", "our choice (NOT FOUND); 'linear' reads the deposit's in-lane tail costs above g_LC next to the road edge (issue 28, C8c)",
+        "the lane cost beyond (w - d)/2 from the outermost lane centre toward the road edge: g_LC ('clamped', as on a lane marker) "
+        "or |y_rel| / x0 x g_LC, growing past g_LC ('linear'; SI Eq. 52 clamps only while straddling a lane marker)")
     g_collision: float = param(-10000.0, "-", "Paper Table 1", "g_C: collision at 10 m/s relative speed", lt=0)
     collision_box_factor: float = param(1.15, "-", "Code/SI", "inflation of the collision box", gt=0)
     collision_geometry: Literal["heading-aware", "aligned"] = param(

@@ -101,11 +101,13 @@ def ego_rollout(num, dt, ego0, policies, step_major: bool = False):
     return (states, {"sin": s_h, "cos": c_h, "x": x, "y": y, "v": v}) if step_major else states
 
 
-def lane_cost(num, road, y):
+def lane_cost(num, road, y, edge_linear: bool = False):
     """Lane-structured lateral log-preference of centre positions y (...); docs/model.md §4.6.
 
     ``road`` = (centres (L,), directions (L,), lane width [m]). Returns (cost, nearest lane
-    index, straddling a lane marker), each shaped like ``y``.
+    index, straddling a lane marker), each shaped like ``y``. With ``edge_linear``
+    (``preferences.edge_lane_cost = "linear"``) the cost beyond x0 on the outer side of an
+    outermost lane keeps growing as |y_rel| / x0 x g_LC instead of staying at g_LC.
     """
     pr = num.preferences
     centres, dirs, w = road
@@ -115,6 +117,9 @@ def lane_cost(num, road, y):
     dn = jnp.min(dist, axis=-1)
     opposing = dirs[nearest] < 0
     in_lane = jnp.where(dn <= x0, dn / x0 * pr.g_lane_change, pr.g_lane_change)
+    if edge_linear:
+        outside = (y < jnp.min(centres) - x0) | (y > jnp.max(centres) + x0)
+        in_lane = jnp.where(outside, dn / x0 * pr.g_lane_change, in_lane)
     return jnp.where(opposing, pr.g_lane_change, in_lane), nearest, dn > x0
 
 
@@ -142,13 +147,15 @@ def make_pragmatic(dt: float, road, one_sided: bool,
                    severity_form: str, aborted_min_steps: int, linger_free_steps: int,
                    collision_geometry: str = "heading-aware", collision_gate: str = "none",
                    safety_after_collision: bool = True, off_road_adds_lane_cost: bool = False,
-                   horizon_states: str = "after-action"):
+                   horizon_states: str = "after-action", linger_growth: str = "constant",
+                   edge_lane_cost: str = "clamped"):
     """Build the pragmatic-value function for a road (``aidm.world.road.StraightRoad``, static).
 
     The switches after ``collision_geometry`` are the readings of issue 28 (docs/identification.md;
     each a ``PreferenceParams`` field of the same name, whose defaults keep the earlier behaviour):
     ``collision_gate`` ("none" | "path-and-heading"), ``safety_after_collision``,
-    ``off_road_adds_lane_cost`` and ``horizon_states`` ("after-action": a policy of H actions is
+    ``off_road_adds_lane_cost``, ``linger_growth`` ("constant" | "linear"), ``edge_lane_cost``
+    ("clamped" | "linear") and ``horizon_states`` ("after-action": a policy of H actions is
     scored on the H states after them; "before-action": on the current state and the states before
     each later action, so the last action's consequence is not scored; the caller aligns the OV's
     predicted observations, ``ctx["ov_obs"]``, with the same times).
@@ -156,6 +163,8 @@ def make_pragmatic(dt: float, road, one_sided: bool,
     before = horizon_states == "before-action"
     if horizon_states not in ("after-action", "before-action"):
         raise ValueError(f"horizon_states: unknown reading {horizon_states!r}")
+    if linger_growth not in ("constant", "linear") or edge_lane_cost not in ("clamped", "linear"):
+        raise ValueError(f"linger_growth / edge_lane_cost: unknown reading {linger_growth!r} / {edge_lane_cost!r}")
     c_np, d_np = road.lane_arrays()
     lanes = (jnp.asarray(c_np), jnp.asarray(d_np), road.lane_width)
     edge_right, edge_left = road.edge_right_y, road.edge_left_y
@@ -176,7 +185,9 @@ def make_pragmatic(dt: float, road, one_sided: bool,
         def body(carry, inp):
             count, lane_before = carry
             s, ln = inp
-            linger = jnp.where(s & (count + 1 > linger_free_steps), pr.linger_factor * pr.g_lane_change, 0.0)
+            over = count + 1 - linger_free_steps
+            per = pr.linger_factor * pr.g_lane_change * (over if linger_growth == "linear" else 1.0)
+            linger = jnp.where(s & (over > 0), per, 0.0)
             aborted = (~s) & (count >= aborted_min_steps) & (ln == lane_before)
             abort_cost = jnp.where(aborted, pr.aborted_lane_change_factor * pr.g_lane_change, 0.0)
             new_count = jnp.where(s, count + 1, 0)
@@ -217,7 +228,7 @@ def make_pragmatic(dt: float, road, one_sided: bool,
         steering = (-0.5 * (w / pr.steer_rate_sd) ** 2).sum(-1)
 
         y = ego[..., 1]
-        lane, nearest, straddle = lane_cost(num, lanes, y)
+        lane, nearest, straddle = lane_cost(num, lanes, y, edge_lane_cost == "linear")
         half_d = vp.width / 2
         off_road = (y - half_d < edge_right) | (y + half_d > edge_left)
         lateral = jnp.where(off_road, pr.g_leave_road + (lane if off_road_adds_lane_cost else 0.0), lane)

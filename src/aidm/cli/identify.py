@@ -32,6 +32,7 @@ def identify_command(
     scheduler: Optional[str] = typer.Option(None, help="Dask scheduler address (implies --executor dask)"),
     results: Optional[Path] = typer.Option(None, help="results folder (default: results/identify-<spec name>)"),
     no_run: bool = typer.Option(False, "--no-run", help="score the runs already stored, run nothing"),
+    figure: Optional[list[str]] = typer.Option(None, "--figure", help="also draw the 25 m/s / 1.0 s lateral paths of these candidates beside the deposit's (<results>/lateral_25_1.png; repeatable)"),
 ) -> None:
     """Score candidate readings with the pre-registered identification loss (resumable)."""
     from aidm.experiments.identify import IdentifyError, identify, load_identify, write_outputs
@@ -49,7 +50,7 @@ def identify_command(
         if results.exists() and not results.is_dir():
             raise InputError("results", f"{results} exists and is not a folder")
         names = [c.name for c in ispec.candidates]
-        bad = [o for o in (only or []) if o not in names]
+        bad = [o for o in (only or []) + (figure or []) if o not in names]
         if bad:
             raise InputError("only", f"unknown candidate(s) {', '.join(bad)}; the spec has {', '.join(names)}")
     except InputError as e:
@@ -83,4 +84,8 @@ def identify_command(
             " ".join(f"{t:g}" for t in (e22["replan_times_rep0"] or [])) + " | " + " ".join(f"{t:g}" for t in (e4["replan_times_rep0"] or [])))
     console.print(table)
     paths = write_outputs(ispec, res, results)
+    if figure:
+        from aidm.experiments.identify import lateral_path_figure
+
+        paths["figure"] = lateral_path_figure(ispec, results, figure, results / "lateral_25_1.png")
     console.print("wrote " + ", ".join(str(p) for p in paths.values()))

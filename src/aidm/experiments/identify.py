@@ -391,3 +391,70 @@ def write_outputs(spec: IdentifySpec, res: Sequence[CandidateResult], results: s
            "candidates": [json_safe(r.__dict__) for r in res]}
     write_text_atomic(paths["json"], json.dumps(json_safe(doc), indent=2, default=str))
     return paths
+
+
+# ----------------------------------------------------------------------------- item 5: the lateral path
+
+
+def lateral_paths(spec: IdentifySpec, results: str | Path, candidates: Sequence[str], speed: float = 25.0,
+                  gap: float = 1.0) -> dict[str, list[dict[str, Any]]]:
+    """Per candidate, the stored runs' (t, y, re-plan times) at one condition: {name: [{rep, t (T,), y (T,),
+    replans}]} (positions in m, times in s)."""
+    by_name = {c.name: c for c in spec.candidates}
+    store = Store(results)
+    out: dict[str, list[dict[str, Any]]] = {}
+    for name in candidates:
+        if name not in by_name:
+            raise IdentifyError(f"figure: unknown candidate {name!r}")
+        runs = [s for s in V._stored(store, expand(candidate_spec(spec, by_name[name])), remeasure=False)
+                if float(s.row["speed"]) == speed and float(s.row["gap"]) == gap]
+        rows = []
+        for s in sorted(runs, key=lambda s: s.run.repetition):
+            cols = s.columns()
+            t = cols["t"].astype(float)
+            rows.append({"rep": int(s.run.repetition), "t": t, "y": cols["ego_y"].astype(float),
+                         "replans": [float(x) for x in t[cols["replanned"].astype(bool)]]})
+        out[name] = rows
+    return out
+
+
+def lateral_path_figure(spec: IdentifySpec, results: str | Path, candidates: Sequence[str], path: str | Path,
+                        speed: float = 25.0, gap: float = 1.0) -> Path:
+    """PNG: our ego lateral position of every stored repetition of each candidate at (speed, gap)
+    beside the deposit's (``Exp_4-case=14-y.csv`` for 25 m/s / 1.0 s), with the road edges and the
+    lane line; re-plans marked. Returns the path written."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from aidm.analysis import source_data
+
+    paths = lateral_paths(spec, results, candidates, speed, gap)
+    exp = next(e for e, c in V.EVIDENCE_CONDITIONS.items() if c == (speed, gap))
+    fig, axes = plt.subplots(1, len(candidates), figsize=(5.2 * len(candidates), 4.2), sharey=True, squeeze=False)
+    stem = source_data.DEPOSIT_RUNS[exp][0]
+    rows = source_data._read("Figure_3-Source_data", "States", f"{stem}-y.csv")
+    dep_t = np.array([float(r["t"]) for r in rows])
+    dep_y = np.array([float(r["ego_world"]) for r in rows])
+    dep_rp = source_data.deposit_rewards(exp).replan_times
+    for ax, name in zip(axes[0], candidates):
+        for r in paths[name]:
+            ax.plot(r["t"], r["y"], color="tab:blue", lw=0.9, alpha=0.6)
+            ax.plot(r["replans"], np.interp(r["replans"], r["t"], r["y"]), "o", color="tab:blue", ms=3, alpha=0.6)
+        ax.plot(dep_t, dep_y, color="black", lw=2.0, label="deposit (Exp_4-case=14)")
+        ax.plot(dep_rp, np.interp(dep_rp, dep_t, dep_y), "s", color="black", ms=5)
+        for yy, style in ((4.615, "--"), (-0.965, "--"), (1.825, ":")):
+            ax.axhline(yy, color="grey", ls=style, lw=0.8)
+        ax.set_title(f"{name}: {len(paths[name])} repetitions (blue), re-plans dots")
+        ax.set_xlabel("t [s]")
+    axes[0][0].set_ylabel("ego centre y [m]")
+    fig.text(0.01, 0.01, "dashed: the body leaves the road; dotted: the lane line; squares: the deposit's re-plans", fontsize=8)
+    axes[0][0].legend(loc="lower right", fontsize=8)
+    fig.suptitle(f"front-to-rear {speed:g} m/s, {gap:g} s gap: lateral path, ours vs the deposit")
+    fig.tight_layout()
+    out = Path(path)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(out, dpi=110)
+    plt.close(fig)
+    return out
