@@ -124,10 +124,14 @@ def parse_identify(data: dict[str, Any], where: str = "identify") -> IdentifySpe
         loc = ".".join(str(x) for x in e["loc"]) or "spec"
         msg = e["msg"].removeprefix("Value error, ")
         raise IdentifyError(f"{where}: {loc}: {msg}") from None
+    from aidm.agent.presets import ConfigError, resolve
+    from aidm.experiments.spec import nest
+
     for c in spec.candidates:
         try:
             candidate_spec(spec, c)
-        except SpecError as e:
+            resolve("published", "full", nest(dict(c.overrides)))
+        except (SpecError, ConfigError) as e:
             raise IdentifyError(f"{where}: candidates.{c.name}.overrides: {e}") from None
     return spec
 
