@@ -24,7 +24,7 @@ def _f(x, nd: int = 3) -> str:
 
 
 def identify_command(
-    spec: str = typer.Argument(..., help="an identification spec TOML file or a shipped one (stage1)"),
+    spec: str = typer.Argument(..., help="an identification spec TOML file or a shipped one (stage1, train)"),
     seeds: Optional[int] = typer.Option(None, help="repetitions per condition (default: the spec's); the same for every candidate"),
     only: Optional[list[str]] = typer.Option(None, "--only", help="score only these candidates (repeatable; base is always scored)"),
     jobs: Optional[int] = typer.Option(None, help="worker processes (default: the CPUs available; 0 = in this process)"),
