@@ -32,6 +32,7 @@ def identify_command(
     scheduler: Optional[str] = typer.Option(None, help="Dask scheduler address (implies --executor dask)"),
     results: Optional[Path] = typer.Option(None, help="results folder (default: results/identify-<spec name>)"),
     no_run: bool = typer.Option(False, "--no-run", help="score the runs already stored, run nothing"),
+    reference: str = typer.Option("base", help="the candidate the differences and paired SDs are taken against (default base; e.g. the greedy selection's current set)"),
     figure: Optional[list[str]] = typer.Option(None, "--figure", help="also draw the 25 m/s / 1.0 s lateral paths of these candidates beside the deposit's (<results>/lateral_25_1.png; repeatable)"),
 ) -> None:
     """Score candidate readings with the pre-registered identification loss (resumable)."""
@@ -50,7 +51,7 @@ def identify_command(
         if results.exists() and not results.is_dir():
             raise InputError("results", f"{results} exists and is not a folder")
         names = [c.name for c in ispec.candidates]
-        bad = [o for o in (only or []) + (figure or []) if o not in names]
+        bad = [o for o in (only or []) + (figure or []) + ([reference] if reference != "base" else []) if o not in names]
         if bad:
             raise InputError("only", f"unknown candidate(s) {', '.join(bad)}; the spec has {', '.join(names)}")
     except InputError as e:
@@ -64,7 +65,7 @@ def identify_command(
     console = wide_console()
     try:
         res = identify(ispec, results, jobs=jobs, executor=executor, scheduler=scheduler, progress=True, only=only,
-                       run=not no_run, on_candidate=lambda n: console.print(f"[bold]candidate {n}[/]"))
+                       run=not no_run, on_candidate=lambda n: console.print(f"[bold]candidate {n}[/]"), reference=reference)
     except StoreLocked as e:
         raise fail(InputError("results", str(e)))
     except KeyboardInterrupt:
@@ -72,7 +73,7 @@ def identify_command(
         raise typer.Exit(130)
     key = "L_train" if ispec.stage == "train" else "S1"
     table = Table(title=f"aidm identify {ispec.name} ({ispec.stage}, {ispec.seeds} seeds, {ispec.bootstrap} bootstrap replicates)")
-    for col in ("candidate", "n", key, "SD", "− base", "paired SD", "e22 pre/det/post", "e22 re-plan", "e4 pre/det/post",
+    for col in ("candidate", "n", key, "SD", f"− {reference}", "paired SD", "e22 pre/det/post", "e22 re-plan", "e4 pre/det/post",
                 "e4 re-plan", "re-plans r0 (e22 | e4)"):
         table.add_column(col, overflow="fold")
     for r in res:

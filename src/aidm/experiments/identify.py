@@ -295,9 +295,12 @@ class CandidateResult:
 
 def identify(spec: IdentifySpec, results: str | Path, *, jobs: int | None = None, executor: str = "local",
              scheduler: str | None = None, progress: bool = True, only: Sequence[str] | None = None,
-             run: bool = True, on_candidate: Callable[[str], None] | None = None) -> list[CandidateResult]:
+             run: bool = True, on_candidate: Callable[[str], None] | None = None,
+             reference: str = "base") -> list[CandidateResult]:
     """Run (unless ``run`` is False) and score the candidates (``only``: a subset by name;
-    ``base`` is always scored when present, as the paired reference)."""
+    the ``reference`` candidate, ``base`` by default, is always scored when present: the
+    differences and their paired SDs are taken against it, e.g. the greedy selection's
+    current set)."""
     from aidm.experiments.sweep import run_sweep
 
     names = [c.name for c in spec.candidates]
@@ -305,7 +308,9 @@ def identify(spec: IdentifySpec, results: str | Path, *, jobs: int | None = None
         unknown = [o for o in only if o not in names]
         if unknown:
             raise IdentifyError(f"only: unknown candidate(s) {', '.join(unknown)}; the spec has {', '.join(names)}")
-    chosen = [c for c in spec.candidates if not only or c.name in only or c.name == "base"]
+    if reference not in names and reference != "base":
+        raise IdentifyError(f"reference: unknown candidate {reference!r}; the spec has {', '.join(names)}")
+    chosen = [c for c in spec.candidates if not only or c.name in only or c.name == reference]
     loaded = {c.name: candidate_spec(spec, c) for c in chosen}
     if run:
         for c in chosen:
@@ -320,7 +325,7 @@ def identify(spec: IdentifySpec, results: str | Path, *, jobs: int | None = None
     draws = [rng.integers(0, spec.seeds, spec.seeds) for _ in range(spec.bootstrap)]
     boot = {c.name: [losses(figs[c.name], d, spec.stage, deposit) for d in draws] for c in chosen}
     out = []
-    base = "base" if "base" in figs else None
+    base = reference if reference in figs else None
     for c in chosen:
         by = figs[c.name]
         loss = losses(by, full, spec.stage, deposit)
