@@ -113,3 +113,14 @@ def test_cli_bad_input_is_one_line_exit_2(tmp_path):
     assert r.exit_code == 2
     r = CliRunner().invoke(app, ["identify", "stage1", "--only", "C99", "--results", str(tmp_path / "x")])
     assert r.exit_code == 2
+
+
+def test_reference_candidate(tmp_path):
+    spec = I.parse_identify({"seeds": 2, "bootstrap": 3, "candidates": [
+        {"name": "base"}, {"name": "C3", "overrides": {"preferences.safety_after_collision": False}},
+        {"name": "C3+C9c", "overrides": {"preferences.safety_after_collision": False, "planner.extension_sampling": "acceleration-only"}}]})
+    res = I.identify(spec, tmp_path, run=False, only=["C3+C9c"], reference="C3")
+    assert [r.name for r in res] == ["C3", "C3+C9c"]  # the reference is scored with the chosen ones
+    assert res[0].diff["S1"] == 0.0
+    with pytest.raises(I.IdentifyError, match="reference"):
+        I.identify(spec, tmp_path, run=False, reference="C9")
