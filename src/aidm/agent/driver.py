@@ -11,7 +11,8 @@ one shared EFE (docs/model.md §7). Per step (docs/model.md §6.3):
 2. one prediction set for the horizon (tournament, noise x ``noise_pred_fac``) and one sampled
    planning-layout observation per particle and step, shared by every policy evaluated this
    step (common random numbers); the policy-independent epistemic value;
-3. extension: shift the plan, CEM (K = 10) over the new last action;
+3. extension: shift the plan, CEM (K = 10) over the new last action (its first distribution:
+   ``planner.extension_sampling``);
 4. surprise of the extended plan -> evidence; if E >= 1 (or without accumulation): full
    re-plan (K = 20) and E := 0;
 5. the first action of the resulting (already pedal-projected) plan is returned.
@@ -146,6 +147,8 @@ def model_parts(params: DriverParams, road, norms, dt: float) -> ModelParts:
             dt, road, pr.inverse_tau_one_sided, pr.effort_total_acceleration, pr.lane_change_bookkeeping,
             pr.heading_penalty, pr.collision_running_min, pr.severity_form, pr.aborted_min_steps, pr.linger_free_steps,
             pr.collision_geometry, pr.others_conflict_combination, pr.others_safety_combination,
+            pr.collision_gate, pr.safety_after_collision, pr.off_road_adds_lane_cost,
+            pr.horizon_states, pr.linger_growth, pr.edge_lane_cost,
         ),
     )
 
@@ -164,6 +167,8 @@ def _build(params: DriverParams, road, slot_norms: tuple, dt: float):
     cem_extend = make_cem(pl.n_policies, n_elite, pl.iterations_extend, pl.elite_statistics)
     cem_replan = make_cem(pl.n_policies, n_elite, pl.iterations_replan, pl.elite_statistics)
     pedals_on, hold = pl.pedals.enabled, pl.pedals.hold_steps
+    before = params.preferences.horizon_states == "before-action"
+    ext_sampling = pl.extension_sampling
 
     def efe(num, ctx, comps):
         """EFE (M,) and the 8 components (M, 8) from the 7 pragmatic sums (M, 7)."""
@@ -203,10 +208,16 @@ def _build(params: DriverParams, road, slot_norms: tuple, dt: float):
         k_pred, k_ov, k_ego = jax.random.split(key, 3)
         ego0 = slot_of(particles, 0)[:, L.EGO].mean(axis=0)  # the ego part is the same in every slot
         sd = planning_sds(num)
+        # per slot (H, N, 7): t+1 .. t+H
         ov_pred = tuple(parts[k].predict(num, slot_of(particles, k)[:, L.OV], slot_key(k_pred, k)) for k in range(n_slots))
-        ov_obs = tuple(p + jax.random.normal(slot_key(k_ov, k), p.shape) * sd[L.OV] for k, p in enumerate(ov_pred))
+        # each slot's vehicle at the times of the scored ego states (preferences.horizon_states)
+        if before:
+            ov_scored = tuple(jnp.concatenate([slot_of(particles, k)[None, :, L.OV], p[:-1]], axis=0) for k, p in enumerate(ov_pred))
+        else:
+            ov_scored = ov_pred
+        ov_obs = tuple(p + jax.random.normal(slot_key(k_ov, k), p.shape) * sd[L.OV] for k, p in enumerate(ov_scored))
         ego_noise = jax.random.normal(k_ego, (horizon, n, 5)) * sd[L.EGO]
-        epistemic = epistemic_per_step(ov_pred, ov_obs, sd[L.OV], ego_noise, sd[L.EGO], active).sum()
+        epistemic = epistemic_per_step(ov_scored, ov_obs, sd[L.OV], ego_noise, sd[L.EGO], active).sum()
         ctx = {"ego0": ego0, "ego_noise": ego_noise, "ov_obs": ov_obs, "desired_speed": st.desired_speed, "epistemic": epistemic,
                "shared": tuple(shared_terms(o, ego_noise) for o in ov_obs)}
         if active is not None:
@@ -224,9 +235,12 @@ def _build(params: DriverParams, road, slot_norms: tuple, dt: float):
         _, (a_end, count_end) = project(num, pedals_on, hold, prefix[:, 0], st.applied_accel, st.neutral_count)
         prefix_out = pragmatic.prefix(num, ctx, prefix)
 
+        prev_last = st.policy[-1:]  # (1, 2) the previous plan's last action
+
         def evaluate_last(raw):
             a, _ = project(num, pedals_on, hold, raw[..., 0], a_end, count_end)
-            dec = jnp.stack([a, raw[..., 1]], axis=-1)
+            w = jnp.broadcast_to(prev_last[..., 1], raw[..., 1].shape) if ext_sampling == "acceleration-only" else raw[..., 1]
+            dec = jnp.stack([a, w], axis=-1)
             if REFERENCE_PATHS:  # score the whole policies (what the prefix shortcut equals)
                 full = jnp.concatenate([jnp.broadcast_to(prefix, (dec.shape[0],) + prefix.shape), dec], axis=1)
                 g, comps = efe(num, ctx, pragmatic(num, ctx, full))
@@ -234,7 +248,8 @@ def _build(params: DriverParams, road, slot_norms: tuple, dt: float):
                 g, comps = efe(num, ctx, pragmatic.last_step(num, ctx, prefix_out, dec[:, 0, :]))
             return g, comps, dec
 
-        last, _, comp = cem_extend(num, key, evaluate_last, jnp.zeros((1, 2)), init_sd(num, 1))
+        mean0 = prev_last if ext_sampling == "around-previous" else jnp.zeros((1, 2))
+        last, _, comp = cem_extend(num, key, evaluate_last, mean0, init_sd(num, 1))
         pol = jnp.concatenate([prefix, last], axis=0)
         return pol, comp, ego_rollout(num, dt, ctx["ego0"], pol[None])[0]
 
