@@ -102,6 +102,8 @@ def build_pragmatic(params, road, dt: float = DT):
         "severity_form": pr.severity_form,
         "aborted_min_steps": pr.aborted_min_steps,
         "linger_free_steps": pr.linger_free_steps,
+        "conflict_combination": pr.others_conflict_combination,
+        "safety_combination": pr.others_safety_combination,
         "params": params,
         "preferences": pr,
     }

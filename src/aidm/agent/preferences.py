@@ -104,11 +104,13 @@ def ego_rollout(num, dt, ego0, policies, step_major: bool = False):
     return (states, {"sin": s_h, "cos": c_h, "x": x, "y": y, "v": v}) if step_major else states
 
 
-def lane_cost(num, road, y):
+def lane_cost(num, road, y, edge_linear: bool = False):
     """Lane-structured lateral log-preference of centre positions y (...); docs/model.md §4.6.
 
     ``road`` = (centres (L,), directions (L,), lane width [m]). Returns (cost, nearest lane
-    index, straddling a lane marker), each shaped like ``y``.
+    index, straddling a lane marker), each shaped like ``y``. With ``edge_linear``
+    (``preferences.edge_lane_cost = "linear"``) the cost beyond x0 on the outer side of an
+    outermost lane keeps growing as |y_rel| / x0 x g_LC instead of staying at g_LC.
     """
     pr = num.preferences
     centres, dirs, w = road
@@ -118,6 +120,9 @@ def lane_cost(num, road, y):
     dn = jnp.min(dist, axis=-1)
     opposing = dirs[nearest] < 0
     in_lane = jnp.where(dn <= x0, dn / x0 * pr.g_lane_change, pr.g_lane_change)
+    if edge_linear:
+        outside = (y < jnp.min(centres) - x0) | (y > jnp.max(centres) + x0)
+        in_lane = jnp.where(outside, dn / x0 * pr.g_lane_change, in_lane)
     return jnp.where(opposing, pr.g_lane_change, in_lane), nearest, dn > x0
 
 
@@ -174,27 +179,54 @@ def make_pragmatic(dt: float, road, one_sided: bool,
                    effort_total: bool, bookkeeping: bool, heading_penalty: bool, running_min: bool,
                    severity_form: str, aborted_min_steps: int, linger_free_steps: int,
                    collision_geometry: str = "heading-aware", conflict_combination: str = "min",
-                   safety_combination: str = "min"):
+                   safety_combination: str = "min", collision_gate: str = "none",
+                   safety_after_collision: bool = True, off_road_adds_lane_cost: bool = False,
+                   horizon_states: str = "after-action", linger_growth: str = "constant",
+                   edge_lane_cost: str = "clamped"):
     """Build the pragmatic-value function for a road (``aidm.world.road.StraightRoad``, static).
 
     ``ctx["ov_obs"]`` / ``ctx["shared"]`` hold one other vehicle's (H, N, 7) observations /
     shared terms, or a tuple of K of them (one per slot, K static); ``ctx["active"]`` (K,) bool,
     optional, masks padded slots (they cost nothing). The K slots' conflict terms combine by
     ``conflict_combination`` / ``safety_combination`` (``COMBINATIONS``).
+
+    The switches after ``safety_combination`` are the readings of issue 28 (docs/identification.md;
+    each a ``PreferenceParams`` field of the same name, whose defaults keep the earlier behaviour):
+    ``collision_gate`` ("none" | "path-and-heading"), ``safety_after_collision``,
+    ``off_road_adds_lane_cost``, ``linger_growth`` ("constant" | "linear"), ``edge_lane_cost``
+    ("clamped" | "linear") and ``horizon_states`` ("after-action": a policy of H actions is
+    scored on the H states after them; "before-action": on the current state and the states before
+    each later action, so the last action's consequence is not scored; the caller aligns the OV's
+    predicted observations, ``ctx["ov_obs"]``, with the same times, per slot). The conflict
+    readings (``collision_gate``, ``severity_form``, ``safety_after_collision``) act per slot:
+    each slot's vehicle is gated and graded as the one vehicle was, and the 'hit' carry of
+    ``safety_after_collision`` is kept per slot and particle (a particle stops paying the safety
+    cost of slot k from the step its roll-out first collides with slot k's vehicle; the other
+    slots still charge theirs) before the slots' terms are combined.
     """
     for rule in (conflict_combination, safety_combination):
         if rule not in COMBINATIONS:
             raise ValueError(f"unknown combination over the other vehicles {rule!r}; choose one of {', '.join(COMBINATIONS)}")
+    before = horizon_states == "before-action"
+    if horizon_states not in ("after-action", "before-action"):
+        raise ValueError(f"horizon_states: unknown reading {horizon_states!r}")
+    if linger_growth not in ("constant", "linear") or edge_lane_cost not in ("clamped", "linear"):
+        raise ValueError(f"linger_growth / edge_lane_cost: unknown reading {linger_growth!r} / {edge_lane_cost!r}")
     c_np, d_np = road.lane_arrays()
     lanes = (jnp.asarray(c_np), jnp.asarray(d_np), road.lane_width)
     edge_right, edge_left = road.edge_right_y, road.edge_left_y
 
-    def initial_carry(num, y0, m: int, n: int):
+    def initial_carry(num, y0, m: int, n: int, k: int = 1):
         """Carry at the start of a roll-out: running collision minimum (M, N) = 0 (the
-        identity, every value is <= 0), straddle count (M,), lane before the straddle (M,)."""
+        identity, every value is <= 0), straddle count (M,), lane before the straddle (M,),
+        whether the particle's roll-out has collided yet with each slot's vehicle, (M, N) with
+        one slot and (M, K, N) with K (``safety_after_collision``; all False, and only passed
+        through with the default). With ``before-action`` the current state is the window's
+        first scored state and is counted there, not here."""
         _, lane0, straddle0 = lane_cost(num, lanes, y0)
-        count = jnp.where(straddle0, 1, 0) * jnp.ones(m, dtype=jnp.int32)
-        return jnp.zeros((m, n)), count, jnp.broadcast_to(lane0, (m,))
+        count = jnp.where(straddle0 & (not before), 1, 0) * jnp.ones(m, dtype=jnp.int32)
+        hit = jnp.zeros((m, n) if k == 1 else (m, k, n), dtype=bool)
+        return jnp.zeros((m, n)), count, jnp.broadcast_to(lane0, (m,)), hit
 
     def bookkeeping_cost(num, straddle, lane, count, lane_before):
         """(M, T) aborted-lane-change and lingering penalties; returns (cost, count, lane)."""
@@ -203,7 +235,11 @@ def make_pragmatic(dt: float, road, one_sided: bool,
         def body(carry, inp):
             count, lane_before = carry
             s, ln = inp
-            linger = jnp.where(s & (count + 1 > linger_free_steps), pr.linger_factor * pr.g_lane_change, 0.0)
+            if linger_growth == "linear":
+                over = count + 1 - linger_free_steps
+                linger = jnp.where(s & (over > 0), pr.linger_factor * pr.g_lane_change * over, 0.0)
+            else:
+                linger = jnp.where(s & (count + 1 > linger_free_steps), pr.linger_factor * pr.g_lane_change, 0.0)
             aborted = (~s) & (count >= aborted_min_steps) & (ln == lane_before)
             abort_cost = jnp.where(aborted, pr.aborted_lane_change_factor * pr.g_lane_change, 0.0)
             new_count = jnp.where(s, count + 1, 0)
@@ -213,14 +249,18 @@ def make_pragmatic(dt: float, road, one_sided: bool,
         (count, lane_before), cost = jax.lax.scan(body, (count, lane_before), (straddle.T, lane.T), unroll=5)
         return cost.T, count, lane_before
 
-    def conflict_terms(num, sh, cos_e, sin_e, ex, ey, ev, a_e):
-        """Collision-and-inverse-tau term and safety term of one other vehicle, each (T, M, N).
+    def conflict_terms(num, sh, cos_e, sin_e, ex, ey, ev, a_e, hit_in):
+        """Collision-and-inverse-tau term and safety term of one other vehicle, each (T, M, N),
+        and the carry of whether each particle's roll-out has collided with it (M, N).
 
         ``sh``: that vehicle's ``shared_terms`` (T, N); cos_e, sin_e, ex, ey, ev: the observed
         ego heading, position and speed (T, M, N) (the policies' roll-outs plus the shared ego
-        noise); a_e: the policies' braking min(a, 0) (T, M, 1) [m/s^2]. Elementwise, so K slots
-        at once work the same way: ``sh``'s arrays (T, K, N), the ego's (T, M, 1, N), a_e
-        (T, M, 1, 1) give (T, M, K, N).
+        noise); a_e: the policies' braking min(a, 0) (T, M, 1) [m/s^2]; hit_in (M, N): collided
+        in an earlier segment (read only with ``safety_after_collision`` False; otherwise
+        returned as it is). Elementwise over every axis but the leading step axis, so K slots at
+        once work the same way: ``sh``'s arrays (T, K, N), the ego's (T, M, 1, N), a_e
+        (T, M, 1, 1), hit_in (M, K, N) give (T, M, K, N) terms and an (M, K, N) carry (one 'hit'
+        per slot and particle).
         """
         pr, vp = num.preferences, num.vehicle
         row = lambda name: sh[name][:, None]  # noqa: E731  (T, 1, N)
@@ -244,13 +284,18 @@ def make_pragmatic(dt: float, road, one_sided: bool,
         else:
             half_lat, half_lon = d, length
         collide = (jnp.abs(lat) <= box * half_lat) & (jnp.abs(lon) <= box * half_lon)
-        if severity_form == "code":
+        if severity_form in ("code", "handbook"):
             rel_speed = jnp.abs(ev * cos_e - v_o * cos_o)
         else:
             # SI Eq. 48 is unfloored; floored at 0 so no component can exceed 0 (our choice).
             rel_speed = jnp.maximum(ev - v_o * rel, 0.0)
-        sev = pr.severity_floor + (1 - pr.severity_floor) * rel_speed / pr.severity_ref_speed
+        if severity_form == "handbook":
+            sev = jnp.maximum(rel_speed / pr.severity_ref_speed, pr.severity_floor)
+        else:
+            sev = pr.severity_floor + (1 - pr.severity_floor) * rel_speed / pr.severity_ref_speed
         in_path = (lon > 0) & (jnp.abs(lat) < pr.conflict_gate_widths * half_lat)
+        if collision_gate == "path-and-heading":
+            collide = collide & (jnp.abs(lat) < pr.conflict_gate_widths * half_lat) & (rel > 0)
         phi, dphi, _ = looming(lon, v_c, 0.0, d)
         inv_tau = dphi / phi
         if one_sided:
@@ -264,8 +309,15 @@ def make_pragmatic(dt: float, road, one_sided: bool,
         d_react = lon - v_ov_lon**2 / (2 * a_test) - ev * pr.t_react - 0.5 * a_e * pr.t_react**2
         room = jnp.maximum(d_react - box * length, 0.0)
         unsafe = jnp.maximum(v_react, 0.0) ** 2 > 2 * pr.ego_max_brake * room
-        safety = jnp.where(brake_ok & unsafe, pr.safety_factor * pr.g_collision * sev, 0.0)
-        return f_coll, safety
+        charged = brake_ok & unsafe
+        hit_out = hit_in
+        if not safety_after_collision:
+            # collided at this step or earlier in the roll-out (the carry holds earlier segments)
+            hit = (jnp.cumsum(collide.astype(jnp.int32), axis=0) > 0) | hit_in[None]
+            charged = charged & ~hit
+            hit_out = hit[-1]
+        safety = jnp.where(charged, pr.safety_factor * pr.g_collision * sev, 0.0)
+        return f_coll, safety, hit_out
 
     def segment(num, desired_speed, noise, shared, ego, actions, carry, ego_tm, active=None):
         """Component sums over a segment of T consecutive steps.
@@ -278,7 +330,7 @@ def make_pragmatic(dt: float, road, one_sided: bool,
         from ``initial_carry`` or a previous segment. Returns ((M, 7) sums, carry).
         """
         pr, vp = num.preferences, num.vehicle
-        cm_in, count_in, lane_in = carry
+        cm_in, count_in, lane_in, hit_in = carry
         a, w = actions[..., 0], actions[..., 1]
 
         # Speed term averaged over the particles' noise draws n: mean_N (v + n - v_d)^2 =
@@ -299,10 +351,10 @@ def make_pragmatic(dt: float, road, one_sided: bool,
         steering = (-0.5 * (w / pr.steer_rate_sd) ** 2).sum(-1)
 
         y = ego[..., 1]
-        lane, nearest, straddle = lane_cost(num, lanes, y)
+        lane, nearest, straddle = lane_cost(num, lanes, y, edge_lane_cost == "linear")
         half_d = vp.width / 2
         off_road = (y - half_d < edge_right) | (y + half_d > edge_left)
-        lateral = jnp.where(off_road, pr.g_leave_road, lane)
+        lateral = jnp.where(off_road, pr.g_leave_road + lane if off_road_adds_lane_cost else pr.g_leave_road, lane)
         count, lane_before = count_in, lane_in
         if bookkeeping:
             extra, count, lane_before = bookkeeping_cost(num, straddle & ~off_road, nearest, count_in, lane_in)
@@ -341,7 +393,7 @@ def make_pragmatic(dt: float, road, one_sided: bool,
         # the agents nu). Particle n of every slot is one joint sample of the factorised belief.
         # With one slot nothing is combined or masked: the one-vehicle program exactly.
         if len(shared) == 1:
-            f_coll, safety = conflict_terms(num, shared[0], cos_e, sin_e, ex, ey, ev, a_e)
+            f_coll, safety, hit_out = conflict_terms(num, shared[0], cos_e, sin_e, ex, ey, ev, a_e, hit_in)
             if active is not None:
                 f_coll, safety = _combine([f_coll], active, conflict_combination), _combine([safety], active, safety_combination)
         else:
@@ -350,8 +402,8 @@ def make_pragmatic(dt: float, road, one_sided: bool,
             ov_names = ("cos_ov", "sin_ov", "ov_x", "ov_y", "ov_v", "ov_a")
             stacked = {name: jnp.stack([sh[name] for sh in shared], axis=1) for name in ov_names}  # (T, K, N)
             by_slot = lambda x: x[:, :, None, :]  # noqa: E731  (T, M, N) -> (T, M, 1, N)
-            f_all, sf_all = conflict_terms(num, stacked, by_slot(cos_e), by_slot(sin_e), by_slot(ex), by_slot(ey),
-                                           by_slot(ev), a_e[..., None])
+            f_all, sf_all, hit_out = conflict_terms(num, stacked, by_slot(cos_e), by_slot(sin_e), by_slot(ex), by_slot(ey),
+                                                    by_slot(ev), a_e[..., None], hit_in)
             f_coll = _combine_axis(f_all, active, conflict_combination)
             safety = _combine_axis(sf_all, active, safety_combination)
         cm_out = cm_in
@@ -363,7 +415,7 @@ def make_pragmatic(dt: float, road, one_sided: bool,
 
         gaze = jnp.zeros_like(speed)
         sums = jnp.stack([speed, effort, steering, lateral, heading, gaze, coll_safety], axis=-1)
-        return sums, (cm_out, count, lane_before)
+        return sums, (cm_out, count, lane_before, hit_out)
 
     def shared_of(ctx):
         # Computed once per time step when the caller put them in ctx (the driver does);
@@ -375,10 +427,27 @@ def make_pragmatic(dt: float, road, one_sided: bool,
     def n_particles(ctx):
         return ctx["ego_noise"].shape[1]
 
+    def n_slots(ctx):
+        return len(per_vehicle(ctx["ov_obs"]))
+
+    def scored_states(ego0, ego, ego_tm):
+        """The scored states of roll-outs ego (M, T, 5) / ego_tm (T, M) from ego0 (5,): the
+        states after each action ('after-action'), or ego0 and the states before each later
+        action ('before-action': ego0, ego[:, :-1])."""
+        if not before:
+            return ego, ego_tm
+        m = ego.shape[0]
+        start = jnp.broadcast_to(ego0, (m, 1, 5))
+        ego_b = jnp.concatenate([start, ego[:, :-1]], axis=1)
+        s0, c0 = sincos(ego0[2])
+        first = {"sin": s0, "cos": c0, "x": ego0[0], "y": ego0[1], "v": ego0[4]}
+        tm_b = {k: jnp.concatenate([jnp.broadcast_to(first[k], (1, m)), v[:-1]], axis=0) for k, v in ego_tm.items()}
+        return ego_b, tm_b
+
     def pragmatic(num, ctx, policies):
         """(M, 7) components of full (M, H, 2) policies."""
-        ego, ego_tm = ego_rollout(num, dt, ctx["ego0"], policies, step_major=True)
-        carry = initial_carry(num, ctx["ego0"][1], policies.shape[0], n_particles(ctx))
+        ego, ego_tm = scored_states(ctx["ego0"], *ego_rollout(num, dt, ctx["ego0"], policies, step_major=True))
+        carry = initial_carry(num, ctx["ego0"][1], policies.shape[0], n_particles(ctx), n_slots(ctx))
         sums, _ = segment(num, ctx["desired_speed"], ctx["ego_noise"], shared_of(ctx), ego, policies, carry, ego_tm,
                           ctx.get("active"))
         return sums
@@ -386,19 +455,21 @@ def make_pragmatic(dt: float, road, one_sided: bool,
     def prefix(num, ctx, actions):
         """Score the shared first H-1 actions (H-1, 2) once: (sums (7,), carry, last ego state)."""
         pols = actions[None]
-        ego, ego_tm = ego_rollout(num, dt, ctx["ego0"], pols, step_major=True)
-        carry = initial_carry(num, ctx["ego0"][1], 1, n_particles(ctx))
+        ego_after, ego_tm = ego_rollout(num, dt, ctx["ego0"], pols, step_major=True)
+        ego, ego_tm = scored_states(ctx["ego0"], ego_after, ego_tm)
+        carry = initial_carry(num, ctx["ego0"][1], 1, n_particles(ctx), n_slots(ctx))
         sh = jax.tree_util.tree_map(lambda x: x[:-1], shared_of(ctx))
         sums, carry = segment(num, ctx["desired_speed"], ctx["ego_noise"][:-1], sh, ego, pols, carry, ego_tm, ctx.get("active"))
-        return sums[0], carry, ego[0, -1]
+        return sums[0], carry, ego_after[0, -1]
 
     def last_step(num, ctx, prefix_out, last):
         """(M, 7) components of the policies prefix + last (M, 2); equal to ``pragmatic`` on them."""
-        sums0, (cm, count, lane_before), ego_end = prefix_out
+        sums0, (cm, count, lane_before, hit), ego_end = prefix_out
         m = last.shape[0]
         pols = last[:, None, :]
-        ego, ego_tm = ego_rollout(num, dt, ego_end, pols, step_major=True)
-        carry = (jnp.broadcast_to(cm, (m,) + cm.shape[1:]), jnp.broadcast_to(count, (m,)), jnp.broadcast_to(lane_before, (m,)))
+        ego, ego_tm = scored_states(ego_end, *ego_rollout(num, dt, ego_end, pols, step_major=True))
+        carry = (jnp.broadcast_to(cm, (m,) + cm.shape[1:]), jnp.broadcast_to(count, (m,)), jnp.broadcast_to(lane_before, (m,)),
+                 jnp.broadcast_to(hit, (m,) + hit.shape[1:]))
         sh = jax.tree_util.tree_map(lambda x: x[-1:], shared_of(ctx))
         sums, _ = segment(num, ctx["desired_speed"], ctx["ego_noise"][-1:], sh, ego, pols, carry, ego_tm, ctx.get("active"))
         return sums + sums0[None, :]
