@@ -141,26 +141,31 @@ MAX_NAMED = 5
 """Damaged files named in the one-line notice (the rest are counted)."""
 
 
-def parquet_problem(path: Path, whole: bool = False) -> str | None:
-    """Why ``path`` is not a readable Parquet file, or None. Checks the ``PAR1`` magic at both
-    ends and parses the footer; with ``whole``, also reads every column."""
+def read_checked(path: Path, whole: bool = False) -> tuple[pa.Table | None, str | None]:
+    """(the table or None, why ``path`` is not a readable Parquet file or None). Checks the
+    ``PAR1`` magic at both ends and parses the footer; with ``whole``, also reads every column
+    and returns the table (so a caller that needs the data reads the file once)."""
     try:
         size = path.stat().st_size
         if size < 12:
-            return f"truncated ({size} bytes)"
+            return None, f"truncated ({size} bytes)"
         with open(path, "rb") as fh:
             head = fh.read(4)
             fh.seek(-4, os.SEEK_END)
             tail = fh.read(4)
         if head != b"PAR1" or tail != b"PAR1":
-            return "not a whole Parquet file (truncated or overwritten)"
+            return None, "not a whole Parquet file (truncated or overwritten)"
         if whole:
-            pq.read_table(path)
-        else:
-            pq.read_metadata(path)
+            return pq.read_table(path), None
+        pq.read_metadata(path)
     except Exception as e:  # pyarrow raises ArrowInvalid, OSError and others for a damaged file
-        return f"unreadable ({type(e).__name__}: {str(e).splitlines()[0] if str(e) else ''})"
-    return None
+        return None, f"unreadable ({type(e).__name__}: {str(e).splitlines()[0] if str(e) else ''})"
+    return None, None
+
+
+def parquet_problem(path: Path, whole: bool = False) -> str | None:
+    """Why ``path`` is not a readable Parquet file, or None (``read_checked``)."""
+    return read_checked(path, whole)[1]
 
 
 @dataclass
@@ -395,12 +400,11 @@ class Store:
         out = StoreScan()
         for key in sorted(self.done_keys()):
             spath, tpath = self.summary_path(key), self.trace_path(key)
-            problem = parquet_problem(spath, whole=True)
+            table, problem = read_checked(spath, whole=True)  # one read: checked and used
             row: dict[str, Any] = {}
             if problem is not None:
                 out.unreadable.add(spath)
             else:
-                table = pq.read_table(spath)
                 row = table.slice(0, 1).to_pylist()[0] if table.num_rows == 1 else {}
                 if table.num_rows != 1:
                     problem = f"{table.num_rows} rows instead of one"
