@@ -44,7 +44,15 @@ def paper_sized(name: str, overrides: dict | None):
     from aidm.agent.presets import deep_merge
 
     over = deep_merge(overrides or {}, F2R_OVERRIDES)
-    return H.AIDMVehicle.configure(name, length=4.2, width=1.72, norms="own-lane", overrides=over)
+    return H.AIDMVehicle.configure(name, length=4.2, width=1.72, norms="own-lane", n_perceived=1, overrides=over)
+
+
+def three_lane_road() -> Road:
+    """Three 4 m lanes (highway-v0's width); highway-env's lane 0 (y = 0) is the leftmost."""
+    net = RoadNetwork()
+    for y in (0.0, 4.0, 8.0):
+        net.add_lane("a", "b", StraightLane([0.0, y], [5000.0, y], width=4.0, line_types=(LineType.STRIPED, LineType.STRIPED)))
+    return Road(network=net, np_random=np.random.default_rng(0))
 
 
 def paper_road(np_random=None) -> Road:
@@ -144,6 +152,68 @@ def test_configure_checks_and_registers_by_path():
         H.AIDMVehicle.configure("AIDMVehicle")  # an existing name of the module
     with pytest.raises(InputError):
         H.AIDMVehicle.configure("X2", seed=3)
+    assert H.AIDMVehicle.N_PERCEIVED == 3 and H.AIDMVehicle.configure("OneSlot", n_perceived=1).N_PERCEIVED == 1
+    for bad, field in (({"n_perceived": 0}, "n_perceived"), ({"n_perceived": 9}, "n_perceived"), ({"n_perceived": 2.0}, "n_perceived"),
+                       ({"norms": "own-lane"}, "norms"), ({"norms": "own-lane", "n_perceived": 2}, "norms")):
+        with pytest.raises(InputError) as e:
+            H.AIDMVehicle.configure("BadSlots", **bad)
+        assert e.value.field == field and "\n" not in str(e.value)
+
+
+def test_perceived_vehicles_k_nearest_slots():
+    """The slot rule on a constructed three-lane road (module doc, "Perception"): the leader,
+    the nearest ahead / alongside in each adjacent lane, then (K >= 4) the nearest others."""
+    from aidm import VehicleState
+
+    road = three_lane_road()
+    ego = H.AIDMVehicle(road, [100.0, 4.0], 0.0, 20.0, seed=0)  # the middle lane
+    frame = H._Frame.for_road(road, 1)
+    rd = H.road_description(road, 1)
+    me = VehicleState(x=100.0, y=4.0, heading=0.0, speed=20.0)
+
+    def car(x, y, v=20.0):
+        c = H.BrakingVehicle(road, [x, y], 0.0, v, brake_start=1e9)
+        road.vehicles.append(c)
+        return c
+
+    road.vehicles.append(ego)
+    lead, lead2 = car(130.0, 4.0), car(160.0, 4.0)
+    left_beside, left_ahead = car(101.0, 0.0), car(120.0, 0.0)  # highway-env y = 0: the left lane
+    right_behind = car(92.0, 8.0)  # 8 m behind: within the half lengths (5 m) + one car length (5 m)
+    right_far = car(60.0, 8.0)  # 40 m behind at the same speed: not perceived
+    assert H.perceived_vehicles(ego, me, frame, rd, 1) == [lead]
+    assert H.perceived_vehicles(ego, me, frame, rd, 2) == [lead, left_beside]
+    assert H.perceived_vehicles(ego, me, frame, rd, 3) == [lead, left_beside, right_behind]
+    # K = 4: the nearest remaining one ahead or alongside (left_ahead, 20.4 m; lead2 is 60 m)
+    assert H.perceived_vehicles(ego, me, frame, rd, 4) == [lead, left_beside, right_behind, left_ahead]
+    assert H.perceived_vehicles(ego, me, frame, rd, 5)[-1] is lead2
+    # a faster vehicle coming up from behind is perceived from as far as it closes in 3 s
+    right_behind.position[0] = 70.0  # 30 m behind at the same speed: out of reach
+    assert H.perceived_vehicles(ego, me, frame, rd, 3) == [lead, left_beside]
+    right_far.speed = 28.0  # 40 m behind, 8 m/s faster: reach 10 + 24 = 34 m: still out
+    assert right_far not in H.perceived_vehicles(ego, me, frame, rd, 3)
+    right_behind.speed = 28.0  # 30 m behind, 8 m/s faster: within 34 m
+    assert H.perceived_vehicles(ego, me, frame, rd, 3) == [lead, left_beside, right_behind]
+    # the leftmost lane has one adjacent lane: K = 3 leaves a slot free
+    me_left = VehicleState(x=100.0, y=8.0, heading=0.0, speed=20.0)  # driver frame: y = 8 is highway-env's lane 0
+    got = H.perceived_vehicles(ego, me_left, frame, rd, 3)
+    assert got == [left_beside, lead]  # the leader just ahead in its lane; the nearest in the middle lane (|dx| 30 < 60)
+    # nobody ahead in the lane: the phantom leads
+    road.vehicles[:] = [ego, left_beside]
+    assert H.perceived_vehicles(ego, me, frame, rd, 3) == [H.PHANTOM, left_beside]
+
+
+def test_slot_assignment_is_sticky():
+    a, b, c, d = (object() for _ in range(4))
+    assert H.assign_slots([None, None, None], [a, b]) == [a, b, None]
+    assert H.assign_slots([a, b, None], [a, b, c]) == [a, b, c]
+    assert H.assign_slots([a, b, c], [c, a]) == [a, None, c]  # b left its slot; the others keep theirs
+    assert H.assign_slots([a, None, c], [d, a, b]) == [a, d, b]  # c left: d takes the empty slot, b c's
+    # a new vehicle prefers a slot that was empty at the last call
+    assert H.assign_slots([a, None, c], [a, d]) == [a, d, None]
+    import copy
+
+    assert copy.deepcopy(H.PHANTOM) is H.PHANTOM and copy.copy([H.PHANTOM])[0] is H.PHANTOM
 
 
 # --------------------------------------------------------------------------- tiny driver

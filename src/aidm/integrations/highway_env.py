@@ -14,22 +14,41 @@ What it does, per highway-env simulation step (``act()`` then ``step(dt)``):
 
 - every ``PERIOD`` = 0.2 s of simulated time (highway-env's steps are usually shorter:
   1/15 s in ``highway-v0``, 0.2 s in ``highway-fast-v0``) it calls its driver with the true
-  states of itself and of the one other vehicle it attends to, and holds the command
-  (acceleration, steering rate) in between;
+  states of itself and of the K other vehicles it perceives (``N_PERCEIVED``, below), and
+  holds the command (acceleration, steering rate) in between;
 - it integrates the steering rate into highway-env's steering angle (``action["steering"]``,
   the front-wheel angle of highway-env's kinematic bicycle), limited to the driver's
   ``vehicle.w_max`` and ``vehicle.delta_max``, and applies the acceleration (limited to
   ``vehicle.a_max``, no reversing).
 
-Attention (the model attends to ONE other vehicle): the nearest vehicle ahead (centre
-ahead, within ``ATTENTION_RANGE``) whose centre is in the AIDMVehicle's current lane, or
-whose body is laterally within ``PATH_MARGIN`` of its own (in its path, e.g. the vehicle it
-is steering around), or whose lateral motion brings its centre into that lane within
-``CONFLICT_HORIZON`` while still ahead (a cut-in). With no such vehicle it attends to a phantom vehicle
-``PHANTOM_DISTANCE`` ahead in its lane at its own speed (no conflict). When the attended
-vehicle changes, the driver's belief about the other vehicle is rebuilt from its first look
-at the new one (``HumanDriver.attend``). Vehicles behind, beside or in other lanes without
-a cut-in are not perceived at all.
+Perception (``N_PERCEIVED`` = K other-vehicle slots of the driver, a class option, default 3,
+at most ``aidm.agent.layout.MAX_OTHERS``). The vehicles it perceives, in order of priority:
+
+1. *the leader*: the nearest vehicle ahead (centre ahead, within ``ATTENTION_RANGE``) whose
+   centre is in the AIDMVehicle's current lane, or whose body is laterally within
+   ``PATH_MARGIN`` of its own (in its path, e.g. the vehicle it is steering around), or whose
+   lateral motion brings its centre into that lane within ``CONFLICT_HORIZON`` while still
+   ahead (a cut-in) (``attended_vehicle``). With no such vehicle, a phantom vehicle
+   ``PHANTOM_DISTANCE`` ahead in its lane at its own speed (no conflict), so the leader's
+   place is never empty.
+2. (K >= 2) *the nearest vehicle ahead or alongside in each adjacent lane* (the lanes one lane
+   width to the left and to the right of its own, where the road has them): among the
+   vehicles whose centre is in that lane, the one with the smallest longitudinal centre
+   distance |dx| that is ahead, alongside, or behind by at most the bodies' half lengths plus
+   ``ALONGSIDE_MARGIN`` car lengths plus the distance it closes in ``CLOSING_HORIZON`` (a
+   faster vehicle coming up from behind in the lane the AIDMVehicle may change into); with
+   K = 2 only the nearer of the two.
+3. (K >= 4) the K - 3 nearest of the remaining vehicles (centre distance) that are ahead or
+   alongside by the same rule, in any lane.
+
+Slots the rules leave empty are inactive (they cost the driver nothing). A vehicle keeps its
+slot while it stays perceived (its belief carries on); a vehicle that starts being perceived
+takes a free slot, and its belief is built from its first look (a slot that held another
+vehicle at the last call is rebuilt with ``HumanDriver.attend(slot=...)``, one that was empty
+by the driver itself). ``N_PERCEIVED = 1`` is the one-vehicle driver of the published model:
+it perceives the leader (or the phantom) only, the attention rule of this module before
+issue 24, and ``HumanDriver`` gets one state (the same driver, bit for bit). Vehicles further
+behind, or two lanes away (K <= 3), are not perceived.
 
 Frames: highway-env's x runs along the road and its y to the right of the +x direction (y
 down on screen; lane 0 is the leftmost); the driver's frame has y to the left, with its
@@ -38,12 +57,13 @@ rightmost lane centred on y = 0 (aidm's convention). A vehicle driving toward +x
 negated; one driving toward -x (two-way roads) sees (-x, y - y_r'), headings turned by pi. The road description is built from highway-env's straight
 lanes along x (``StraightLane``: centre lines, width, driving direction), between the
 outermost lane edges; the other vehicles' norms are "keep to some lane"
-(``aidm.api.any_lane_norm``; ``norms="own-lane"``: keep the attended vehicle's current
-lane, which recompiles the driver for every new lane).
+(``aidm.api.any_lane_norm``, the same for every slot; ``norms="own-lane"``: keep the
+leader's current lane, which recompiles the driver for every new lane, and needs
+``N_PERCEIVED = 1``).
 
 Geometry: the driver's vehicle model takes the class's ``LENGTH`` and ``WIDTH`` (highway-env's
 5 x 2 m by default; wheelbase split lf = lr = LENGTH / 2 as in highway-env's bicycle), and
-it assumes the other vehicle has the same size.
+it assumes the other vehicles have the same size.
 
 Roads: straight roads along x (``highway-v0``, ``highway-fast-v0``, and the straight parts of
 others) work. On a vehicle whose lane is not a straight lane along x (``roundabout-v0``,
@@ -57,7 +77,7 @@ import copy
 import math
 import os
 from concurrent.futures import ThreadPoolExecutor
-from typing import Any, Mapping
+from typing import Any, Mapping, Sequence
 
 import numpy as np
 
@@ -73,7 +93,8 @@ from aidm.api import HumanDriver, InputError, RoadDescription, VehicleState, any
 from aidm.world.norms import LaneNorm
 from aidm.world.road import Lane, StraightRoad
 
-__all__ = ["AIDMVehicle", "BrakingVehicle", "UnsupportedRoadError", "attended_vehicle", "replace_vehicles", "road_description"]
+__all__ = ["AIDMVehicle", "BrakingVehicle", "PHANTOM", "UnsupportedRoadError", "assign_slots", "attended_vehicle", "perceived_vehicles",
+           "replace_vehicles", "road_description"]
 
 ATTENTION_RANGE = 200.0
 """m: vehicles whose centre is further ahead than this are not attended to."""
@@ -85,7 +106,32 @@ PATH_MARGIN = 0.3
 its path (whichever lane either is in: e.g. the vehicle it is steering around)."""
 PHANTOM_DISTANCE = 200.0
 """m: with no vehicle to attend to, the driver sees a phantom vehicle this far ahead."""
+ALONGSIDE_MARGIN = 1.0
+"""car lengths (the AIDMVehicle's ``LENGTH``): a vehicle in an adjacent lane counts as
+alongside while its centre is behind the AIDMVehicle's by at most the two half lengths plus
+this margin (one car length: the margin the blocked-escape acceptance of issue 24 uses for
+"overlapping longitudinally")."""
+CLOSING_HORIZON = 3.0
+"""s: a vehicle behind in an adjacent lane that is faster is perceived from as far back as it
+closes in this time (beyond ``ALONGSIDE_MARGIN``); the same 3 s as ``CONFLICT_HORIZON``."""
 _ALIGNED = 1e-6
+
+
+class _Phantom:
+    """The phantom leader (module doc): one object, kept by copies."""
+
+    def __repr__(self) -> str:
+        return "PHANTOM"
+
+    def __copy__(self) -> "_Phantom":
+        return self
+
+    def __deepcopy__(self, memo: dict) -> "_Phantom":
+        return self
+
+
+PHANTOM = _Phantom()
+"""Stands for the phantom leader in ``perceived_vehicles`` and ``AIDMVehicle.perceived``."""
 
 
 _POOL: list[ThreadPoolExecutor] = []
@@ -204,13 +250,80 @@ def attended_vehicle(ego: Any, ego_state: VehicleState, frame: Any, road: RoadDe
     return best
 
 
+def perceived_vehicles(ego: Any, ego_state: VehicleState, frame: Any, road: RoadDescription, k: int) -> list[Any]:
+    """The vehicles of ``ego.road`` that ``ego`` perceives with ``k`` slots, in order of
+    priority (module doc, "Perception"): the leader (``attended_vehicle``, or ``PHANTOM``),
+    then (k >= 2) the nearest vehicle ahead or alongside in each adjacent lane, nearer first,
+    then (k >= 4) the k - 3 nearest other vehicles ahead or alongside. At most ``k`` entries,
+    no empty ones. ``ego_state``: ``ego``'s state in the driver frame ``frame``."""
+    leader = attended_vehicle(ego, ego_state, frame, road)
+    chosen: list[Any] = [PHANTOM if leader is None else leader]
+    if k < 2:
+        return chosen
+    w = road.road.lane_width
+    lanes = np.array([lane.centre_y for lane in road.road.lanes])
+    lane_y = float(lanes[np.argmin(np.abs(lanes - ego_state.y))])
+    adjacent = [c for c in (lane_y + w, lane_y - w) if np.min(np.abs(lanes - c)) < 1e-6 * w]
+    length = float(ego.LENGTH)
+    near: list[tuple[float, float, Any, float]] = []  # (|dx|, centre distance, vehicle, y)
+    for v in ego.road.vehicles:
+        if v is ego or v is leader:
+            continue
+        x, y = frame.xy(v.position)
+        dx = x - ego_state.x
+        if dx >= ATTENTION_RANGE:
+            continue
+        if dx < 0:
+            closing = max(0.0, float(v.speed) * math.cos(frame.heading(v.heading)) - ego_state.speed)
+            reach = (length + float(v.LENGTH)) / 2 + ALONGSIDE_MARGIN * length + closing * CLOSING_HORIZON
+            if -dx > reach:
+                continue
+        near.append((abs(dx), math.hypot(dx, y - ego_state.y), v, y))
+    side: list[tuple[float, Any]] = []
+    for c in adjacent:
+        in_lane = [(adx, v) for adx, _, v, y in near if abs(y - c) < w / 2]
+        if in_lane:
+            side.append(min(in_lane, key=lambda e: e[0]))
+    side.sort(key=lambda e: e[0])
+    chosen += [v for _, v in side][: k - 1]
+    if k > 3:
+        rest = sorted((d, i, v) for i, (_, d, v, _) in enumerate(near) if not any(v is c for c in chosen))
+        chosen += [v for _, _, v in rest][: k - 3]
+    return chosen[:k]
+
+
+def assign_slots(previous: Sequence[Any], chosen: Sequence[Any]) -> list[Any]:
+    """Sticky slot assignment: ``chosen`` (the perceived vehicles, at most K) laid out over the
+    K slots of ``previous`` (the last call's layout, ``None`` = empty): a vehicle still chosen
+    keeps its slot; a new one takes the first free slot, a slot that was empty before first
+    (its belief is then built by the driver itself, not by ``attend``)."""
+    k = len(previous)
+    out: list[Any] = [None] * k
+    new = []
+    for v in chosen:
+        for i, p in enumerate(previous):
+            if p is v:
+                out[i] = v
+                break
+        else:
+            new.append(v)
+    free = [i for i in range(k) if out[i] is None]
+    free.sort(key=lambda i: previous[i] is not None)  # slots empty before first (stable)
+    for i, v in zip(free, new):
+        out[i] = v
+    return out
+
+
 class AIDMVehicle(Vehicle):
     """A highway-env vehicle driven by an ``aidm.HumanDriver`` (module doc).
 
     Class attributes (override them in a subclass, or use ``configure``):
       DRIVER: keyword arguments of ``HumanDriver`` (``preset``, ``variant``, ``config``,
         ``overrides``; the vehicle geometry overrides come first, yours win).
-      NORMS: ``"any-lane"`` (default) or ``"own-lane"``.
+      NORMS: ``"any-lane"`` (default) or ``"own-lane"`` (needs ``N_PERCEIVED = 1``).
+      N_PERCEIVED: K, the number of other vehicles it perceives (the driver's slots; module
+        doc, "Perception"): 3 (default: the leader and the nearest ahead / alongside in each
+        adjacent lane), 1 (the leader only: the one-vehicle driver), up to ``MAX_OTHERS``.
       PERIOD: the driver's step [s] (0.2).
       PARALLEL: run the driver's step on a worker thread between ``act`` and ``step`` (the
         AIDMVehicles of one simulation step then compute at the same time, on as many
@@ -221,13 +334,16 @@ class AIDMVehicle(Vehicle):
     ``seed``: the driver's seed (default: drawn from ``road.np_random``).
 
     After each driver call ``explain()`` is the driver's ``aidm.Explanation``; ``attended``
-    is the vehicle it attends to (None: the phantom); ``aidm_log`` lists one dict per call
-    (``t`` [s], ``accel`` [m/s^2], ``steer_rate`` [rad/s], ``target`` (``id`` of the attended
-    vehicle, None for the phantom), ``replanned``, ``wall_s`` (the driver step's wall time)).
+    is the leader (None: the phantom); ``perceived`` lists the vehicle in each slot (K
+    entries: a highway-env vehicle, ``PHANTOM``, or None for an empty slot); ``aidm_log``
+    lists one dict per call (``t`` [s], ``accel`` [m/s^2], ``steer_rate`` [rad/s], ``target``
+    (``id`` of the leader, None for the phantom), ``targets`` (per slot, ``id`` of its
+    vehicle, ``"phantom"`` or None), ``replanned``, ``wall_s`` (the driver step's wall time)).
     """
 
     DRIVER: Mapping[str, Any] = {}
     NORMS = "any-lane"
+    N_PERCEIVED = 3
     PERIOD = 0.2
     PARALLEL = True
     path = "aidm.integrations.highway_env.AIDMVehicle"
@@ -245,6 +361,7 @@ class AIDMVehicle(Vehicle):
             driver = HumanDriver(**self.driver_kwargs(), seed=seed, dt=self.PERIOD)
         self.driver = driver
         self.attended: Any = None
+        self.perceived: list[Any] = []
         self.aidm_log: list[dict[str, Any]] = []
         self._clock = 0.0
         self._next_call = 0.0
@@ -270,10 +387,11 @@ class AIDMVehicle(Vehicle):
 
     @classmethod
     def configure(cls, name: str, *, norms: str | None = None, length: float | None = None, width: float | None = None,
-                  **driver: Any) -> type:
+                  n_perceived: int | None = None, **driver: Any) -> type:
         """A subclass with another driver (``driver``: ``HumanDriver`` keyword arguments),
-        norms or body size, registered in this module under ``name`` so that highway-env
-        finds it by the path in its ``path`` attribute (``other_vehicles_type``)."""
+        norms, body size or number of perceived vehicles (``N_PERCEIVED``), registered in
+        this module under ``name`` so that highway-env finds it by the path in its ``path``
+        attribute (``other_vehicles_type``)."""
         if not name.isidentifier() or name in globals() and not getattr(globals()[name], "_configured", False):
             raise InputError("name", f"must be a new Python identifier, got {name!r}")
         unknown = set(driver) - {"preset", "variant", "config", "overrides"}
@@ -286,10 +404,27 @@ class AIDMVehicle(Vehicle):
             attrs["LENGTH"] = float(length)
         if width is not None:
             attrs["WIDTH"] = float(width)
+        if n_perceived is not None:
+            attrs["N_PERCEIVED"] = n_perceived
         new = type(name, (cls,), attrs)
+        new._checked_options()
         HumanDriver(**new.driver_kwargs())  # check the configuration now
         globals()[name] = new
         return new
+
+    @classmethod
+    def _checked_options(cls) -> int:
+        """K (``N_PERCEIVED``), checked with ``NORMS``; ``InputError`` naming the option."""
+        from aidm.agent.layout import MAX_OTHERS
+
+        k = cls.N_PERCEIVED
+        if isinstance(k, bool) or not isinstance(k, (int, np.integer)) or not 1 <= k <= MAX_OTHERS:
+            raise InputError("n_perceived", f"must be an integer 1..{MAX_OTHERS} (aidm.agent.layout.MAX_OTHERS), got {k!r}")
+        if cls.NORMS not in ("any-lane", "own-lane"):
+            raise InputError("norms", f"must be 'any-lane' or 'own-lane', got {cls.NORMS!r}")
+        if cls.NORMS == "own-lane" and k != 1:
+            raise InputError("norms", f"'own-lane' norms (the leader's lane, one compilation per lane) need n_perceived = 1, got {k}")
+        return int(k)
 
     def randomize_behavior(self) -> None:
         """highway-env calls this on its traffic; the driver's parameters are not randomised."""
@@ -368,6 +503,11 @@ class AIDMVehicle(Vehicle):
         self._prev[name] = {"vehicle": v, "heading": th, "delta": delta, "t": self._clock}
         return VehicleState(x=x, y=y, heading=th, speed=speed, steering_angle=delta, accel=accel, steer_rate=rate)
 
+    def _phantom_state(self, ego: VehicleState, base: RoadDescription) -> VehicleState:
+        lanes = np.array([ln.centre_y for ln in base.road.lanes])
+        lane_y = float(lanes[np.argmin(np.abs(lanes - ego.y))])
+        return VehicleState(x=ego.x + PHANTOM_DISTANCE, y=lane_y, heading=0.0, speed=ego.speed)
+
     def _decide(self) -> None:
         lane = self.lane
         if not _x_aligned(lane):
@@ -375,14 +515,20 @@ class AIDMVehicle(Vehicle):
                 "road", f"AIDMVehicle drives straight roads along x only (highway-v0, highway-fast-v0); its lane {self.lane_index} "
                         f"is a {type(lane).__name__} at heading {float(getattr(lane, 'heading', float('nan'))):.3g} rad")
         if self._frame is None:
+            self._checked_options()
             self._frame = _Frame.for_road(self.road, 1 if math.cos(float(lane.heading)) > 0 else -1)
         ego = self._state(self, "ego")
         base = self._road_for(None)
+        if self.N_PERCEIVED == 1:
+            self._decide_one(ego, base)
+        else:
+            self._decide_many(ego, base, int(self.N_PERCEIVED))
+
+    def _decide_one(self, ego: VehicleState, base: RoadDescription) -> None:
+        """K = 1: the one-vehicle driver (a single state), the leader or the phantom."""
         target = attended_vehicle(self, ego, self._frame, base, self.attended)
         if target is None:
-            lanes = np.array([ln.centre_y for ln in base.road.lanes])
-            lane_y = float(lanes[np.argmin(np.abs(lanes - ego.y))])
-            other = VehicleState(x=ego.x + PHANTOM_DISTANCE, y=lane_y, heading=0.0, speed=ego.speed)
+            other = self._phantom_state(ego, base)
             self._prev.pop("other", None)
         else:
             other = self._state(target, "other")
@@ -394,25 +540,59 @@ class AIDMVehicle(Vehicle):
         elif target is not self.attended or road is not self.driver.road:
             self.driver.attend(other, road=road if road is not self.driver.road else None)
         self.attended = target
+        self.perceived = [PHANTOM if target is None else target]
+        self._submit(first, ego, other, target)
+
+    def _decide_many(self, ego: VehicleState, base: RoadDescription, k: int) -> None:
+        """K > 1 slots (module doc, "Perception"): a list of K states, None for empty slots."""
+        chosen = perceived_vehicles(self, ego, self._frame, base, k)
+        previous = self.perceived if len(self.perceived) == k else [None] * k
+        slots = assign_slots(previous, chosen)
+        others: list[VehicleState | None] = []
+        for i, v in enumerate(slots):
+            name = f"other{i}"
+            if v is None:
+                others.append(None)
+                self._prev.pop(name, None)
+            elif v is PHANTOM:
+                others.append(self._phantom_state(ego, base))
+                self._prev.pop(name, None)
+            else:
+                others.append(self._state(v, name))
+        first = not self._started
+        if first:  # the first call compiles (for a new configuration): on this thread
+            self.driver.reset(base, ego, others, slots=k)
+            self._started = True
+        else:
+            for i, (old, new) in enumerate(zip(previous, slots)):
+                if old is not None and new is not None and old is not new:
+                    self.driver.attend(others[i], slot=i)  # another vehicle in an occupied slot
+        self.perceived = slots
+        self.attended = None if chosen[0] is PHANTOM else chosen[0]
+        self._submit(first, ego, others, self.attended)
+
+    def _submit(self, first: bool, ego: VehicleState, other: Any, target: Any) -> None:
+        targets = tuple(None if v is None else "phantom" if v is PHANTOM else id(v) for v in self.perceived)
         if self.PARALLEL and not first:
             # the states are read now (all vehicles before anyone moves); the driver's step runs
             # on a worker thread while highway-env lets the other vehicles act, and step()
             # collects it. Each driver has its own random numbers: the result is the same.
-            self._pending = (_pool().submit(self.driver.act, ego, other), target, self._clock)
+            self._pending = (_pool().submit(self.driver.act, ego, other), target, targets, self._clock)
         else:
-            self._finish(self.driver.act(ego, other), target, self._clock)
+            self._finish(self.driver.act(ego, other), target, targets, self._clock)
 
-    def _finish(self, a: Any, target: Any, t: float) -> None:
+    def _finish(self, a: Any, target: Any, targets: tuple, t: float) -> None:
         self._command = (a.accel, a.steer_rate)
         ex = self.driver.explain()
         self.aidm_log.append({"t": round(t, 9), "accel": a.accel, "steer_rate": a.steer_rate,
-                              "target": None if target is None else id(target), "replanned": ex.replanned, "wall_s": ex.wall_s})
+                              "target": None if target is None else id(target), "targets": targets,
+                              "replanned": ex.replanned, "wall_s": ex.wall_s})
 
     def _collect(self) -> None:
         if self._pending is not None:
-            future, target, t = self._pending
+            future, target, targets, t = self._pending
             self._pending = None
-            self._finish(future.result(), target, t)
+            self._finish(future.result(), target, targets, t)
 
     def __deepcopy__(self, memo: dict) -> "AIDMVehicle":
         """A copy in the same state (highway-env copies its environment to plan ahead): the
