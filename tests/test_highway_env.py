@@ -297,6 +297,45 @@ def test_attention_switches_from_the_phantom_to_a_vehicle():
 
 
 @pytest.mark.timeout(900)
+def test_three_slots_closed_loop_perceive_the_lead_and_the_vehicle_beside():
+    """A short closed loop with K = 3 (the default): the lead and the vehicle alongside in the
+    adjacent lane each have a slot and a belief; a vehicle that appears takes a free slot with
+    a belief from its first look; one that leaves frees its slot."""
+    cls = H.AIDMVehicle.configure("TinyThreeSlots", overrides=TINY)
+    road = paper_road()
+    ego = cls(road, [0.0, 0.0], 0.0, 15.0, seed=2)
+    lead = H.BrakingVehicle(road, [40.0, 0.0], 0.0, 15.0, brake_start=1e9)
+    beside = H.BrakingVehicle(road, [2.0, -3.65], 0.0, 15.0, brake_start=1e9)  # the left lane, alongside
+    road.vehicles += [ego, lead, beside]
+
+    def drive(seconds):
+        for _ in range(int(round(seconds * 15))):
+            road.act()
+            road.step(1 / 15)
+        return ego.explain()
+
+    ex = drive(1.0)
+    assert ego.driver.slots == 3 and len(ego.aidm_log) == 5
+    assert ego.perceived == [lead, beside, None] and ego.attended is lead
+    assert ego.aidm_log[-1]["targets"] == (id(lead), id(beside), None) and ego.aidm_log[-1]["target"] == id(lead)
+    assert list(ex.info.active) == [True, True, False]
+    mine = ex.belief_others
+    seen_at = ego.aidm_log[-1]["t"]  # the last driver call (0.8 s): the lead was then at 40 + 15 x 0.8 m
+    assert mine[0].x == pytest.approx(40.0 + 15.0 * seen_at, abs=1.5) and mine[0].y == pytest.approx(0.0, abs=0.5)
+    assert mine[1].y == pytest.approx(3.65, abs=0.5) and mine[2] is None  # driver frame: the left lane at y = +3.65
+    # the vehicle beside leaves; a new one appears beside: it takes the slot that was empty
+    road.vehicles.remove(beside)
+    newcomer = H.BrakingVehicle(road, [float(ego.position[0]) - 3.0, -3.65], 0.0, 17.0, brake_start=1e9)
+    road.vehicles.append(newcomer)
+    ex = drive(0.4)
+    assert ego.perceived == [lead, None, newcomer] and list(ex.info.active) == [True, False, True]
+    assert ex.belief_others[2].x == pytest.approx(float(newcomer.position[0]) - 17.0 * 0.2, abs=1.5)  # seen 0.2 s ago
+    assert ex.belief_others[2].speed == pytest.approx(17.0, abs=1.5)
+    assert ego.aidm_log[-1]["targets"] == (id(lead), None, id(newcomer))
+    assert not ego.crashed and all(math.isfinite(e["accel"]) for e in ego.aidm_log)
+
+
+@pytest.mark.timeout(900)
 def test_parallel_driver_steps_and_copies_give_the_same_run():
     import copy
 
