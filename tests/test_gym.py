@@ -198,3 +198,47 @@ def test_scenario_file_environment(tmp_path):
         gymnasium.make("aidm/Scenario-v0", scenario_path=str(bad))
     assert "name" in _one_line(e.value)
     assert math.isfinite(env.unwrapped.vehicle.a_max)
+
+
+def test_observation_names_and_bad_counts():
+    from aidm.gym import OBSERVATION_NAMES, observation_names
+
+    assert observation_names(1) == OBSERVATION_NAMES and len(OBSERVATION_NAMES) == 12
+    names = observation_names(3)
+    assert len(names) == 5 + 7 * 3 and names[:12] == OBSERVATION_NAMES
+    assert names[12:19] == tuple(f"other1_{f}" for f in ("x", "y", "theta", "delta", "v", "a", "omega")) and names[-1] == "other2_omega"
+    for bad in (0, 2.0, True):
+        with pytest.raises(InputError) as e:
+            observation_names(bad)
+        assert e.value.field == "n_others"
+
+
+@pytest.mark.timeout(900)
+def test_several_others_all_in_the_observation_and_scripted_episode_reproduces_sim_run():
+    """A scenario with two other vehicles (cut-in with a lead): the observation holds the ego
+    and both others (19 entries); the agent drives the first (the cut-in vehicle), the lead
+    its script; the scripted episode is aidm.sim.run's run, others included."""
+    from aidm.world.loader import load_scenario
+
+    env = gymnasium.make("aidm/Scenario-v0", scenario_path="cut_in_with_lead", overrides=TINY, n_steps=8)
+    base = env.unwrapped
+    assert base.n_others == 2 and env.observation_space.shape == (19,) and len(base.observation_names) == 19
+    obs, info = env.reset(seed=3)
+    sc = load_scenario("cut_in_with_lead").model_copy(update={"n_steps": 8})
+    starts = [(o.start.x, o.start.y, o.start.v) for o in sc.other_vehicles]
+    names = base.observation_names
+    for k, (x, y, v) in enumerate(starts):
+        prefix = "other_" if k == 0 else f"other{k}_"
+        assert (obs[names.index(prefix + "x")], obs[names.index(prefix + "y")], obs[names.index(prefix + "v")]) == (x, y, v)
+    assert len(info["distances"]) == 2 and info["distance"] == min(info["distances"]) and info["collision_with"] == []
+    got, infos = scripted_episode(env, seed=3)
+    ref = run(sc, resolve("published", "full", TINY, sc.driver_overrides), 3)
+    assert_same_trace(got, ref)
+    np.testing.assert_array_equal(got.others, ref.others)
+    last = infos[-1]
+    assert last["distance"] == pytest.approx(min(last["distances"])) and math.isfinite(last["min_distance"])
+    # the agent moves the first other vehicle only; the lead keeps its script (constant speed)
+    obs, info = env.reset(seed=3)
+    for _ in range(3):
+        obs, *_ = env.step(np.array([-5.0, 0.0]))
+    assert obs[names.index("other_v")] < 17.0 - 2.0 and obs[names.index("other1_v")] == pytest.approx(20.0)

@@ -27,9 +27,10 @@ from aidm.gym.envs import (
     AIDMEnv,
     ScriptedPolicy,
     default_reward,
+    observation_names,
     register_envs,
 )
 
 register_envs()
 
-__all__ = ["AIDMEnv", "ENV_IDS", "OBSERVATION_NAMES", "ScriptedPolicy", "default_reward", "register_envs"]
+__all__ = ["AIDMEnv", "ENV_IDS", "OBSERVATION_NAMES", "ScriptedPolicy", "default_reward", "observation_names", "register_envs"]

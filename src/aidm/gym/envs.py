@@ -1,5 +1,6 @@
 """``AIDMEnv``: a Gymnasium environment in which the agent drives the other vehicle of an
-``aidm`` scenario and an ``aidm.HumanDriver`` drives the ego.
+``aidm`` scenario (with several other vehicles, ``Scenario.others``: the first of them; the
+rest follow their scripts) and an ``aidm.HumanDriver`` drives the ego.
 
 Loop: the closed loop of ``aidm.sim`` (``aidm.sim.ClosedLoop``) with the other vehicle's
 script replaced by the agent. At step k (t_k = k dt, dt = 0.2 s) the agent sees the states at
@@ -7,21 +8,27 @@ t_k and chooses the other vehicle's control; ``step`` lets the driver perceive t
 states and choose its own action, then moves both vehicles over [t_k, t_k + dt] with the
 world's kinematic bicycle (controls clipped to the vehicle's limits, no reversing).
 
-- Observation (``Box``, float64, shape (12,), ``OBSERVATION_NAMES``): the true states,
-  ego ``x, y, theta, delta, v`` then other ``x, y, theta, delta, v, a, omega`` [m, rad, m/s,
-  m/s^2, rad/s]; the other vehicle's ``a, omega`` are those applied over the last step.
-  Frame: the scenario's (x along the road, y positive to the left).
+- Observation (``Box``, float64, shape (5 + 7 K,), ``env.observation_names``): the true
+  states of every vehicle, ego ``x, y, theta, delta, v`` then, for each of the scenario's K
+  other vehicles in its order, ``x, y, theta, delta, v, a, omega`` [m, rad, m/s, m/s^2,
+  rad/s]; a vehicle's ``a, omega`` are those applied over the last step. K = 1 (a scenario
+  with one other vehicle): shape (12,), ``OBSERVATION_NAMES``; K > 1: ``observation_names(K)``
+  (``other_*`` is the agent's vehicle, ``other1_*`` .. the scripted ones). Frame: the
+  scenario's (x along the road, y positive to the left).
 - Action (``Box``, float64, shape (2,)): the other vehicle's acceleration [m/s^2] and
   steering rate [rad/s], within +-``vehicle.a_max`` and +-``vehicle.w_max``; values outside
   are clipped by the dynamics; NaN, infinity or a wrong shape are refused (``InputError``).
 - Reward: ``reward_fn(obs, action, info) -> float``; the default, ``default_reward``, is -1
-  on the step on which the bodies first overlap and 0 otherwise.
-- Termination: a collision ends the episode (``terminate_on_collision=True``); the scenario's
-  ``n_steps`` (or ``n_steps=``) truncates it.
-- ``info``: ``t`` [s], ``step``, ``collision`` (bodies overlap now), ``collided`` (at any step
-  so far), ``departed`` (the ego's body crossed a road edge), ``distance`` and
-  ``min_distance`` (between the bodies, now and over the episode) [m], ``ttc`` (time until
-  the bodies overlap at constant velocities, inf if never) [s], ``ego_action`` (the driver's
+  on the step on which the ego's body first overlaps another's and 0 otherwise.
+- Termination: a collision of the ego with any other vehicle ends the episode
+  (``terminate_on_collision=True``); the scenario's ``n_steps`` (or ``n_steps=``) truncates it.
+- ``info``: ``t`` [s], ``step``, ``collision`` (the ego's body overlaps another's now),
+  ``collision_with`` (the indices of the other vehicles it overlaps, in the observation's
+  order), ``collided`` (at any step so far), ``departed`` (the ego's body crossed a road
+  edge), ``distance`` and ``min_distance`` (between the ego's body and the nearest other
+  one, now and over the episode) [m], ``distances`` (K: to each other vehicle) [m], ``ttc``
+  (time until the ego's body overlaps another's at constant velocities, the least over the
+  others, inf if never) [s], ``ego_action`` (the driver's
   (accel, steer_rate) over the last step), ``replanned``, ``evidence``, ``surprise`` (its last
   step), ``brake_rt`` and ``steer_rt`` (the driver's response times so far from the
   scenario's onset, None before a response; ``aidm.analysis.summaries.summarise`` on the
@@ -59,7 +66,18 @@ OBSERVATION_NAMES = (
     "ego_x", "ego_y", "ego_theta", "ego_delta", "ego_v",
     "other_x", "other_y", "other_theta", "other_delta", "other_v", "other_a", "other_omega",
 )
-"""Names of the observation's 12 entries (units: m, m, rad, rad, m/s; then m/s^2, rad/s)."""
+"""Names of the observation's 12 entries with one other vehicle (units: m, m, rad, rad, m/s;
+then m/s^2, rad/s)."""
+
+_OTHER_FIELDS = ("x", "y", "theta", "delta", "v", "a", "omega")
+
+
+def observation_names(n_others: int) -> tuple[str, ...]:
+    """Names of the observation's 5 + 7 ``n_others`` entries: ``OBSERVATION_NAMES`` for one
+    other vehicle; with more, the first's ``other_*`` and the k-th's ``other{k}_*``."""
+    if isinstance(n_others, bool) or not isinstance(n_others, int) or n_others < 1:
+        raise InputError("n_others", f"must be an integer >= 1, got {n_others!r}")
+    return OBSERVATION_NAMES + tuple(f"other{k}_{f}" for k in range(1, n_others) for f in _OTHER_FIELDS)
 
 ENV_IDS = tuple(ENTRY_POINTS)
 
@@ -125,7 +143,9 @@ class AIDMEnv(gymnasium.Env):
         vp = self.driver.params.vehicle
         self.vehicle = vp
         self.action_space = spaces.Box(low=np.array([-vp.a_max, -vp.w_max]), high=np.array([vp.a_max, vp.w_max]), dtype=np.float64)
-        self.observation_space = spaces.Box(low=-np.inf, high=np.inf, shape=(12,), dtype=np.float64)
+        self.n_others = sc.n_others
+        self.observation_names = observation_names(self.n_others)
+        self.observation_space = spaces.Box(low=-np.inf, high=np.inf, shape=(len(self.observation_names),), dtype=np.float64)
         self._ended = True
         self._started = False
 
@@ -219,7 +239,7 @@ class AIDMEnv(gymnasium.Env):
 
     @staticmethod
     def _obs(state) -> np.ndarray:
-        return np.concatenate([state.ego, state.other]).astype(np.float64)
+        return np.concatenate([state.ego, state.all_others.ravel()]).astype(np.float64)
 
     def _checked_action(self, action: Any) -> np.ndarray:
         try:
@@ -234,15 +254,18 @@ class AIDMEnv(gymnasium.Env):
 
     def _info(self, state, control) -> dict[str, Any]:
         vp, world = self.vehicle, self._loop.world
-        collision = bool(world.collided(state))
+        hit = world.collided_with(state)
+        collision = bool(hit)
         first = collision and not self._collided
         self._collided = self._collided or collision
-        distance = box_distance(state.ego, state.other, vp.length, vp.width)
+        distances = tuple(box_distance(state.ego, o, vp.length, vp.width) for o in state.all_others)
+        distance = min(distances)
         self._min_distance = min(self._min_distance, distance)
         info: dict[str, Any] = {
-            "t": float(state.t), "step": self._loop.k, "collision": collision, "first_collision": first, "collided": self._collided,
-            "departed": bool(world.departed(state)), "distance": distance, "min_distance": self._min_distance,
-            "ttc": time_to_collision(state.ego, state.other, vp.length, vp.width),
+            "t": float(state.t), "step": self._loop.k, "collision": collision, "collision_with": hit, "first_collision": first,
+            "collided": self._collided, "departed": bool(world.departed(state)), "distance": distance, "distances": distances,
+            "min_distance": self._min_distance,
+            "ttc": min(time_to_collision(state.ego, o, vp.length, vp.width) for o in state.all_others),
             "ego_action": None, "replanned": None, "evidence": None, "surprise": None, "brake_rt": None, "steer_rt": None,
             "outcome": None,
         }
@@ -315,7 +338,7 @@ class ScriptedPolicy:
         if info["step"] == 0:
             self.memory = 0.0
         obs = np.asarray(obs, dtype=np.float64)
-        a, w, self.memory = controls(self.scenario.other_script, info["t"], self.scenario.dt, self.memory,
+        a, w, self.memory = controls(self.scenario.other_vehicles[0].script, info["t"], self.scenario.dt, self.memory,
                                      other=obs[5:12], ego=obs[0:5], vehicle=self.vehicle)
         return np.array([a, w])
 
