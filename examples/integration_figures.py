@@ -48,7 +48,8 @@ def highway_braking(out: Path, overrides: dict | None, speed: float = 20.0, gap:
     from aidm.sim import run
     from aidm.world.scenarios_lib import front_to_rear
 
-    cls = AIDMVehicle.configure("ExampleAIDM", overrides=overrides) if overrides else AIDMVehicle
+    # one perceived vehicle (the leader): the one-vehicle driver that aidm simulate front-to-rear runs
+    cls = AIDMVehicle.configure("ExampleAIDM", n_perceived=1, **({"overrides": overrides} if overrides else {}))
     sc = front_to_rear(speed, gap)
     seed = run_seed(sc.name, sc.condition, "full", 0)
     with warnings.catch_warnings():
