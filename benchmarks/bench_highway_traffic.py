@@ -6,9 +6,14 @@ Each episode: ``gymnasium.make(ENV)`` (default ``highway-fast-v0``: 3 lanes, 20 
 ``--first-seed + --episodes - 1``, then ``replace_vehicles(env, 3, cls)`` (the three vehicles
 nearest the controlled one become AIDMVehicles of class ``cls`` = ``AIDMVehicle`` with
 ``N_PERCEIVED`` = K; their driver seeds come from the road's generator, so K = 1 and K = 3
-drive the same seeds from the same start). The controlled vehicle takes highway-env's IDLE
-action (keep lane and speed) every policy step; the episode runs the whole ``--seconds`` even
-after a crash (highway-env stops crashed vehicles; ``terminated`` is ignored).
+drive the same seeds from the same start). The controlled vehicle is replaced by an
+``IDMVehicle`` too (``CONTROLLED_AS_IDM``): driven by highway-env's IDLE action it tracks its
+target speed blind to the vehicle ahead (``ControlledVehicle.speed_control``; in a first run
+with it an AIDMVehicle was hit from behind in each of the first three episodes, by a vehicle
+that run did not record), so all the traffic but the AIDMVehicles is highway-env's IDM +
+MOBIL. The road is then stepped as highway-env's
+``_simulate`` steps it (``road.act(); road.step(1 / simulation_frequency)``) for the whole
+``--seconds``, also after crashes (highway-env stops crashed vehicles).
 
 Every simulation step is recorded (the road's ``step`` is wrapped: the states before it, the
 vehicles that crashed in it). A vehicle's first crash is one collision with the vehicle it
@@ -60,8 +65,8 @@ LANE_CHANGE_OFFSET = 0.5
 """m: an AIDMVehicle whose centre is further than this from every lane centre is changing lane."""
 N_AIDM = 3
 """AIDMVehicles per episode (issue 24: three)."""
-IDLE = 1
-"""highway-env's DiscreteMetaAction IDLE (keep lane and speed)."""
+CONTROLLED_AS_IDM = True
+"""Replace the environment's controlled vehicle by an IDMVehicle (module doc)."""
 CAUSES = ("side_swipe_aidm_lane_change", "side_swipe_other_lane_change", "rear_end_aidm_behind", "rear_end_aidm_ahead", "other")
 
 
@@ -122,10 +127,14 @@ def run_episode(env_id: str, seed: int, k: int, seconds: float, overrides: dict 
     base = env.unwrapped
     road = base.road
     aidm = H.replace_vehicles(env, N_AIDM, cls)
+    if CONTROLLED_AS_IDM:
+        from highway_env.vehicle.behavior import IDMVehicle
+
+        road.vehicles[road.vehicles.index(base.vehicle)] = IDMVehicle.create_from(base.vehicle)
     lane_ys = sorted({float(lane.start[1]) for lane in road.network.lanes_list()})
     names = {}
     for j, v in enumerate(road.vehicles):
-        names[id(v)] = f"aidm{aidm.index(v)}" if v in aidm else "controlled" if v is base.vehicle else f"idm{j}"
+        names[id(v)] = f"aidm{aidm.index(v)}" if v in aidm else f"{type(v).__name__}{j}"
     events: list[dict[str, Any]] = []
     other_collisions = 0
     clock = [0.0]
@@ -168,9 +177,10 @@ def run_episode(env_id: str, seed: int, k: int, seconds: float, overrides: dict 
 
     road.step = recorded_step
     t0 = time.perf_counter()
-    steps = int(round(seconds * base.config["policy_frequency"]))
-    for _ in range(steps):
-        base.step(IDLE)
+    frequency = base.config["simulation_frequency"]
+    for _ in range(int(round(seconds * frequency))):
+        road.act()
+        road.step(1 / frequency)
     wall = time.perf_counter() - t0
     calls = sum(len(v.aidm_log) for v in aidm)
     counts = {c: sum(e["cause"] == c for e in events) for c in CAUSES}
@@ -220,6 +230,8 @@ def main(argv: list[str] | None = None) -> int:
         for i in range(args.episodes):
             ep = run_episode(args.env, args.first_seed + i, k, args.seconds, overrides)
             episodes.append(ep)
+            result["runs"][str(k)] = {"episodes": episodes}
+            write_text_atomic(args.out, json.dumps(json_safe(result), indent=1) + "\n")  # partial results survive an interruption
             print(f"K={k} seed={ep['seed']}: {ep['counts']} without aidm {ep['collisions_without_aidm']} "
                   f"({ep['wall_s']:.0f} s, {ep['driver_calls']} driver calls)", flush=True)
         totals = {c: sum(ep["counts"][c] for ep in episodes) for c in CAUSES}
