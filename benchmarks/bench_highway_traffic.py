@@ -41,7 +41,8 @@ one of its driver's slots at its last driver call.
         [--env highway-fast-v0] [--first-seed 0] [--out benchmarks/highway_traffic.json]
 
 Writes the JSON (per K: the counts by cause, per episode the events) to ``--out``; the table in
-docs/driver_api.md ("Collisions in traffic") is made from it.
+docs/driver_api.md ("Collisions in traffic") is printed from it by
+``python benchmarks/bench_highway_traffic.py --table benchmarks/highway_traffic.json``.
 """
 
 from __future__ import annotations
@@ -190,6 +191,38 @@ def run_episode(env_id: str, seed: int, k: int, seconds: float, overrides: dict 
             "events": events}
 
 
+LABELS = {
+    "side_swipe_aidm_lane_change": "side-swipe, the AIDMVehicle's own lane change",
+    "side_swipe_other_lane_change": "side-swipe, the other vehicle's lane change",
+    "rear_end_aidm_behind": "rear-end, the AIDMVehicle hit the vehicle ahead",
+    "rear_end_aidm_ahead": "rear-end, the AIDMVehicle was hit from behind",
+    "other": "other (neither gap closing)",
+}
+
+
+def table(result: dict[str, Any]) -> str:
+    """The markdown table of docs/driver_api.md from a result of this script."""
+    ks = sorted(result["runs"], key=int)
+    runs = [result["runs"][k] for k in ks]
+    eps = [r["episodes"] for r in runs]
+    head = "| collisions involving an AIDMVehicle | " + " | ".join(f"K = {k}" for k in ks) + " |"
+    rows = [head, "|---|" + "---|" * len(ks)]
+    for c in CAUSES:
+        rows.append(f"| {LABELS[c]} | " + " | ".join(str(sum(e["counts"][c] for e in ep)) for ep in eps) + " |")
+    rows.append("| **all** | " + " | ".join(f"**{sum(sum(e['counts'].values()) for e in ep)}**" for ep in eps) + " |")
+    rows.append("| episodes with one | " + " | ".join(f"{sum(any(e['counts'].values()) for e in ep)} of {len(ep)}" for ep in eps) + " |")
+    rows.append("| of them while the AIDMVehicle was changing lane | "
+                + " | ".join(str(sum(ev["lane_change"] for e in ep for ev in e["events"])) for ep in eps) + " |")
+    rows.append("| the other vehicle was in one of its slots | "
+                + " | ".join(str(sum(ev["perceived"] for e in ep for ev in e["events"])) for ep in eps) + " |")
+    rows.append("| collisions without an AIDMVehicle | " + " | ".join(str(sum(e["collisions_without_aidm"] for e in ep)) for ep in eps) + " |")
+    rows.append("| AIDMVehicles crashed (of 3 per episode) | " + " | ".join(str(sum(e["aidm_crashed"] for e in ep)) for ep in eps) + " |")
+    rows.append("| driver calls; median driver step | " + " | ".join(
+        f"{sum(e['driver_calls'] for e in ep)}; {1e3 * float(np.median([e['driver_step_median_s'] for e in ep if e['driver_step_median_s']])):.0f} ms"
+        for ep in eps) + " |")
+    return "\n".join(rows)
+
+
 def _source() -> dict[str, Any]:
     root = Path(__file__).resolve().parents[1]
     try:
@@ -210,7 +243,11 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--first-seed", type=int, default=0)
     ap.add_argument("--overrides", default=None, help="driver overrides as JSON (a smaller driver for a smoke run); default: the published driver")
     ap.add_argument("--out", type=Path, default=Path(__file__).resolve().parent / "highway_traffic.json")
+    ap.add_argument("--table", type=Path, default=None, help="print the docs table of a result JSON and exit")
     args = ap.parse_args(argv)
+    if args.table is not None:
+        print(table(json.loads(args.table.read_text())))
+        return 0
     if args.env not in ("highway-v0", "highway-fast-v0"):
         ap.error(f"--env: highway-v0 or highway-fast-v0, got {args.env!r}")
     if args.episodes < 1 or args.seconds <= 0:
