@@ -223,6 +223,31 @@ def table(result: dict[str, Any]) -> str:
     return "\n".join(rows)
 
 
+def merge(paths: list[Path], out: Path) -> int:
+    """One result from several (the same env, episodes, seconds and seeds; different K)."""
+    from aidm.io import write_text_atomic
+
+    parts = [json.loads(Path(p).read_text()) for p in paths]
+    same = ("env", "episodes", "seconds", "first_seed", "n_aidm", "overrides")
+    for p, part in zip(paths, parts):
+        for key in same:
+            if part[key] != parts[0][key]:
+                raise SystemExit(f"--merge: {p} has {key} = {part[key]!r}, {paths[0]} {parts[0][key]!r}")
+    merged = {key: parts[0][key] for key in same}
+    merged["parts"] = [{key: part.get(key) for key in ("command", "source", "started_utc", "finished_utc", "load_average_start")}
+                       for part in parts]
+    merged["runs"] = {}
+    for p, part in zip(paths, parts):
+        for k, r in part["runs"].items():
+            if len(r["episodes"]) != part["episodes"]:
+                raise SystemExit(f"--merge: {p} has {len(r['episodes'])} of {part['episodes']} episodes for K = {k} (unfinished)")
+            if k in merged["runs"]:
+                raise SystemExit(f"--merge: K = {k} in more than one file")
+            merged["runs"][k] = r
+    write_text_atomic(out, json.dumps(merged, indent=1) + "\n")
+    return 0
+
+
 def _source() -> dict[str, Any]:
     root = Path(__file__).resolve().parents[1]
     try:
@@ -244,10 +269,14 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--overrides", default=None, help="driver overrides as JSON (a smaller driver for a smoke run); default: the published driver")
     ap.add_argument("--out", type=Path, default=Path(__file__).resolve().parent / "highway_traffic.json")
     ap.add_argument("--table", type=Path, default=None, help="print the docs table of a result JSON and exit")
+    ap.add_argument("--merge", type=Path, nargs="+", default=None,
+                    help="merge the runs of result JSONs of the same episodes (one K each, run side by side) into --out and exit")
     args = ap.parse_args(argv)
     if args.table is not None:
         print(table(json.loads(args.table.read_text())))
         return 0
+    if args.merge:
+        return merge(args.merge, args.out)
     if args.env not in ("highway-v0", "highway-fast-v0"):
         ap.error(f"--env: highway-v0 or highway-fast-v0, got {args.env!r}")
     if args.episodes < 1 or args.seconds <= 0:
