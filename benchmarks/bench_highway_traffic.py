@@ -223,11 +223,17 @@ def table(result: dict[str, Any]) -> str:
     return "\n".join(rows)
 
 
-def merge(paths: list[Path], out: Path) -> int:
-    """One result from several (the same env, episodes, seconds and seeds; different K)."""
+def merge(specs: list[str], out: Path) -> int:
+    """One result from several (the same env, episodes, seconds and seeds; different K);
+    ``FILE:K`` takes only K's run from FILE."""
     from aidm.io import write_text_atomic
 
-    parts = [json.loads(Path(p).read_text()) for p in paths]
+    paths, only = [], []
+    for spec in specs:
+        path, _, k = spec.rpartition(":") if spec.rpartition(":")[2].isdigit() else (spec, "", "")
+        paths.append(Path(path))
+        only.append(k or None)
+    parts = [json.loads(p.read_text()) for p in paths]
     same = ("env", "episodes", "seconds", "first_seed", "n_aidm", "overrides")
     for p, part in zip(paths, parts):
         for key in same:
@@ -237,8 +243,10 @@ def merge(paths: list[Path], out: Path) -> int:
     merged["parts"] = [{key: part.get(key) for key in ("command", "source", "started_utc", "finished_utc", "load_average_start")}
                        for part in parts]
     merged["runs"] = {}
-    for p, part in zip(paths, parts):
+    for p, part, k_only in zip(paths, parts, only):
         for k, r in part["runs"].items():
+            if k_only is not None and k != k_only:
+                continue
             if len(r["episodes"]) != part["episodes"]:
                 raise SystemExit(f"--merge: {p} has {len(r['episodes'])} of {part['episodes']} episodes for K = {k} (unfinished)")
             if k in merged["runs"]:
@@ -269,8 +277,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--overrides", default=None, help="driver overrides as JSON (a smaller driver for a smoke run); default: the published driver")
     ap.add_argument("--out", type=Path, default=Path(__file__).resolve().parent / "highway_traffic.json")
     ap.add_argument("--table", type=Path, default=None, help="print the docs table of a result JSON and exit")
-    ap.add_argument("--merge", type=Path, nargs="+", default=None,
-                    help="merge the runs of result JSONs of the same episodes (one K each, run side by side) into --out and exit")
+    ap.add_argument("--merge", nargs="+", default=None,
+                    help="merge the runs of result JSONs of the same episodes (run side by side; FILE:K takes only K) into --out and exit")
     args = ap.parse_args(argv)
     if args.table is not None:
         print(table(json.loads(args.table.read_text())))
