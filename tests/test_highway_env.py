@@ -275,6 +275,7 @@ def test_attention_switches_from_the_phantom_to_a_vehicle():
     road.vehicles.append(ego)
     ego.act()
     assert ego.attended is None  # nobody ahead: the phantom, 200 m ahead at its speed
+    assert ego.perceived == [H.PHANTOM] and ego.driver.slots == 1 and ego.aidm_log[0]["targets"] == ("phantom",)
     assert ego.explain().belief_other.x == pytest.approx(H.PHANTOM_DISTANCE, abs=1.0)
     for _ in range(2):
         ego.step(1 / 15)
@@ -290,7 +291,7 @@ def test_attention_switches_from_the_phantom_to_a_vehicle():
         ego.step(1 / 15)
         ego.act()
     ego.explain()
-    assert ego.attended is lead and len(ego.aidm_log) == 3
+    assert ego.attended is lead and ego.perceived == [lead] and len(ego.aidm_log) == 3
     assert ego.explain().belief_other.x == pytest.approx(40.0, abs=1.0)
     assert ego.explain().belief_other.speed == pytest.approx(12.0, abs=1.0)
     assert ego.aidm_log[-1]["target"] == id(lead) and ego.aidm_log[0]["target"] is None
