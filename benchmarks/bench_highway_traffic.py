@@ -223,7 +223,7 @@ def table(result: dict[str, Any]) -> str:
     return "\n".join(rows)
 
 
-def merge(specs: list[str], out: Path) -> int:
+def merge(specs: list[str], out: Path, common_seeds: bool = False) -> int:
     """One result from several (the same env, episodes, seconds and seeds; different K);
     ``FILE:K`` takes only K's run from FILE."""
     from aidm.io import write_text_atomic
@@ -243,15 +243,24 @@ def merge(specs: list[str], out: Path) -> int:
     merged["parts"] = [{key: part.get(key) for key in ("command", "source", "started_utc", "finished_utc", "load_average_start")}
                        for part in parts]
     merged["runs"] = {}
-    for p, part, k_only in zip(paths, parts, only):
-        for k, r in part["runs"].items():
-            if k_only is not None and k != k_only:
-                continue
-            if len(r["episodes"]) != part["episodes"]:
-                raise SystemExit(f"--merge: {p} has {len(r['episodes'])} of {part['episodes']} episodes for K = {k} (unfinished)")
-            if k in merged["runs"]:
-                raise SystemExit(f"--merge: K = {k} in more than one file")
-            merged["runs"][k] = r
+    chosen = [(p, k, r) for p, part, k_only in zip(paths, parts, only) for k, r in part["runs"].items() if k_only in (None, k)]
+    if common_seeds:
+        seeds = set.intersection(*(set(e["seed"] for e in r["episodes"]) for _, _, r in chosen))
+        chosen = [(p, k, {"episodes": [e for e in r["episodes"] if e["seed"] in seeds]}) for p, k, r in chosen]
+        merged["partial"] = len(seeds) < merged["episodes"]
+        merged["episodes_planned"], merged["episodes"] = merged["episodes"], len(seeds)
+    for p, k, r in chosen:
+        if len(r["episodes"]) != merged["episodes"]:
+            raise SystemExit(f"--merge: {p} has {len(r['episodes'])} of {merged['episodes']} episodes for K = {k} (unfinished)")
+        if k in merged["runs"]:
+            raise SystemExit(f"--merge: K = {k} in more than one file")
+        eps = r["episodes"]
+        totals = {c: sum(e["counts"][c] for e in eps) for c in CAUSES}
+        merged["runs"][k] = {"totals": totals, "collisions_with_aidm": sum(totals.values()),
+                             "episodes_with_aidm_collision": sum(any(e["counts"].values()) for e in eps),
+                             "collisions_without_aidm": sum(e["collisions_without_aidm"] for e in eps),
+                             "driver_calls": sum(e["driver_calls"] for e in eps), "wall_s": sum(e["wall_s"] for e in eps),
+                             "episodes": eps}
     write_text_atomic(out, json.dumps(merged, indent=1) + "\n")
     return 0
 
@@ -276,6 +285,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--first-seed", type=int, default=0)
     ap.add_argument("--overrides", default=None, help="driver overrides as JSON (a smaller driver for a smoke run); default: the published driver")
     ap.add_argument("--out", type=Path, default=Path(__file__).resolve().parent / "highway_traffic.json")
+    ap.add_argument("--common-seeds", action="store_true",
+                    help="with --merge: keep the seeds every run finished (unfinished runs; marked partial)")
     ap.add_argument("--table", type=Path, default=None, help="print the docs table of a result JSON and exit")
     ap.add_argument("--merge", nargs="+", default=None,
                     help="merge the runs of result JSONs of the same episodes (run side by side; FILE:K takes only K) into --out and exit")
@@ -284,7 +295,7 @@ def main(argv: list[str] | None = None) -> int:
         print(table(json.loads(args.table.read_text())))
         return 0
     if args.merge:
-        return merge(args.merge, args.out)
+        return merge(args.merge, args.out, args.common_seeds)
     if args.env not in ("highway-v0", "highway-fast-v0"):
         ap.error(f"--env: highway-v0 or highway-fast-v0, got {args.env!r}")
     if args.episodes < 1 or args.seconds <= 0:
