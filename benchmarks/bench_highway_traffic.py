@@ -138,6 +138,8 @@ def run_episode(env_id: str, seed: int, k: int, seconds: float, overrides: dict 
         names[id(v)] = f"aidm{aidm.index(v)}" if v in aidm else f"{type(v).__name__}{j}"
     events: list[dict[str, Any]] = []
     other_collisions = 0
+    lanes = {id(v): v.lane_index for v in aidm}
+    lane_changes = {id(v): 0 for v in aidm}
     clock = [0.0]
     step = road.step
 
@@ -147,6 +149,10 @@ def run_episode(env_id: str, seed: int, k: int, seconds: float, overrides: dict 
         crashed = {id(v) for v in road.vehicles if v.crashed}
         step(dt)
         clock[0] += dt
+        for v in aidm:  # a lane change: the lane its centre is closest to changed (highway-env's lane_index)
+            if v.lane_index != lanes[id(v)]:
+                lane_changes[id(v)] += 1
+                lanes[id(v)] = v.lane_index
         new = [v for v in road.vehicles if v.crashed and id(v) not in crashed]
         seen: set[frozenset] = set()
         for v in new:
@@ -187,7 +193,7 @@ def run_episode(env_id: str, seed: int, k: int, seconds: float, overrides: dict 
     counts = {c: sum(e["cause"] == c for e in events) for c in CAUSES}
     return {"seed": seed, "K": k, "simulated_s": round(clock[0], 6), "wall_s": wall, "driver_calls": calls,
             "driver_step_median_s": float(np.median([e["wall_s"] for v in aidm for e in v.aidm_log])) if calls else None,
-            "aidm_crashed": sum(v.crashed for v in aidm), "counts": counts, "collisions_without_aidm": other_collisions,
+            "aidm_crashed": sum(v.crashed for v in aidm), "lane_changes": [lane_changes[id(v)] for v in aidm], "counts": counts, "collisions_without_aidm": other_collisions,
             "events": events}
 
 
@@ -215,6 +221,8 @@ def table(result: dict[str, Any]) -> str:
                 + " | ".join(str(sum(ev["lane_change"] for e in ep for ev in e["events"])) for ep in eps) + " |")
     rows.append("| the other vehicle was in one of its slots | "
                 + " | ".join(str(sum(ev["perceived"] for e in ep for ev in e["events"])) for ep in eps) + " |")
+    rows.append("| lane changes of the AIDMVehicles (lane of the centre) | "
+                + " | ".join(str(sum(sum(e.get("lane_changes", [])) for e in ep)) for ep in eps) + " |")
     rows.append("| collisions without an AIDMVehicle | " + " | ".join(str(sum(e["collisions_without_aidm"] for e in ep)) for ep in eps) + " |")
     rows.append("| AIDMVehicles crashed (of 3 per episode) | " + " | ".join(str(sum(e["aidm_crashed"] for e in ep)) for ep in eps) + " |")
     rows.append("| driver calls; median driver step | " + " | ".join(
