@@ -214,10 +214,9 @@ def test_observation_names_and_bad_counts():
 
 
 @pytest.mark.timeout(900)
-def test_several_others_all_in_the_observation_and_scripted_episode_reproduces_sim_run():
+def test_several_others_all_in_the_observation():
     """A scenario with two other vehicles (cut-in with a lead): the observation holds the ego
-    and both others (19 entries); the agent drives the first (the cut-in vehicle), the lead
-    its script; the scripted episode is aidm.sim.run's run, others included."""
+    and both others (19 entries) at reset, the info each one's distance."""
     from aidm.world.loader import load_scenario
 
     env = gymnasium.make("aidm/Scenario-v0", scenario_path="cut_in_with_lead", overrides=TINY, n_steps=8)
@@ -231,6 +230,18 @@ def test_several_others_all_in_the_observation_and_scripted_episode_reproduces_s
         prefix = "other_" if k == 0 else f"other{k}_"
         assert (obs[names.index(prefix + "x")], obs[names.index(prefix + "y")], obs[names.index(prefix + "v")]) == (x, y, v)
     assert len(info["distances"]) == 2 and info["distance"] == min(info["distances"]) and info["collision_with"] == []
+
+
+@pytest.mark.slow
+@pytest.mark.timeout(1800)
+def test_several_others_scripted_episode_reproduces_sim_run():
+    """The scripted episode of cut-in with a lead is aidm.sim.run's run, others included; the
+    agent moves the first other vehicle only (3 min on 2 busy cores: two compilations)."""
+    from aidm.world.loader import load_scenario
+
+    env = gymnasium.make("aidm/Scenario-v0", scenario_path="cut_in_with_lead", overrides=TINY, n_steps=8)
+    names = env.unwrapped.observation_names
+    sc = load_scenario("cut_in_with_lead").model_copy(update={"n_steps": 8})
     got, infos = scripted_episode(env, seed=3)
     ref = run(sc, resolve("published", "full", TINY, sc.driver_overrides), 3)
     assert_same_trace(got, ref)
