@@ -269,6 +269,13 @@ def test_blocked_escape_builds_the_grid_and_measures_a_blocked_lane_change():
     others[:, 1, 1] = 3.65
     k, blocked = BE.lane_change(SimpleNamespace(ego=ego, others=others))
     assert (k, blocked) == (3, True)
+    ego[:, 4], others[:, 1, 4] = 12.0, 20.0
+    # ahead by 5 m and pulling away at 8 m/s; the bodies overlap laterally (|dy| = 1.65 m < d)
+    # only at the last step, 5 - 4.2 = 0.8 m bumper to bumper
+    got = BE.beside_adjacent(SimpleNamespace(ego=ego, others=others), k)
+    assert got == pytest.approx({"lane_change_dx": 5.0, "lane_change_opening_speed": 8.0, "adjacent_min_gap_in_lane": 0.8})
+    assert BE.beside_adjacent(SimpleNamespace(ego=ego[:4], others=others[:4]), k)["adjacent_min_gap_in_lane"] is None
+    assert set(BE.beside_adjacent(SimpleNamespace(ego=ego, others=others[:, :1]), k).values()) == {None}
     others[:, 1, 0] = ego[:, 0] + 9.0
     assert BE.lane_change(SimpleNamespace(ego=ego, others=others)) == (3, False)
 

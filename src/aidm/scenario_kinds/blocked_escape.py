@@ -16,7 +16,14 @@
   the lead onset [s]) and whether the adjacent vehicle then overlapped the ego longitudinally
   with one car length of margin (``lane_change_while_blocked``: |x_adj - x_ego| < 2 L), the
   brake onset (a <= -1 m/s^2) relative to that lane-change start (``brake_before_lane_change``),
-  and the minimum acceleration.
+  and the minimum acceleration. Where the adjacent vehicle was at the lane-change start and how
+  the ego then sits beside it (the acceptance's 2 L criterion is a geometric one; these say
+  whether a 'blocked' start cuts in ahead of the adjacent vehicle or merges behind it):
+  ``lane_change_dx`` (x_adj - x_ego then, centre to centre; > 0: the adjacent vehicle ahead),
+  ``lane_change_opening_speed`` (v_adj - v_ego then; with dx > 0, > 0: the gap opens),
+  ``adjacent_min_gap_in_lane`` (the smallest bumper-to-bumper gap |x_adj - x_ego| - L over the
+  steps where the two bodies overlap laterally, |y_adj - y_ego| < d: the ego in the adjacent
+  vehicle's lane; null if it never is).
 - **Report**: the default per-kind table (no metrics: there are no human data for it).
 """
 
@@ -48,6 +55,9 @@ FIELDS = (
     Field("lane_change_while_blocked", bool, None, "at that step the adjacent vehicle overlapped the ego longitudinally (one car length margin)"),
     Field("brake_before_lane_change", bool, None, "the ego braked (a <= -1 m/s^2) before its lane change started (null: no lane change)"),
     Field("min_acceleration", float, "m/s^2", "minimum executed a_long at or after the lead onset"),
+    Field("lane_change_dx", float, "m", "x_adj - x_ego at the lane-change start, centre to centre (> 0: the adjacent vehicle ahead)"),
+    Field("lane_change_opening_speed", float, "m/s", "v_adj - v_ego at the lane-change start (with dx > 0, > 0: the gap opens)"),
+    Field("adjacent_min_gap_in_lane", float, "m", "smallest bumper-to-bumper |dx| - L while the bodies overlap laterally (|dy| < d)"),
 )
 
 
@@ -73,6 +83,24 @@ def lane_change(trace: Any) -> tuple[int | None, bool | None]:
     return k, bool(abs(others[k, 1, 0] - trace.ego[k, 0]) < VEHICLE_LENGTH + OVERLAP_MARGIN)
 
 
+def beside_adjacent(trace: Any, k: int | None) -> dict[str, float | None]:
+    """Where the adjacent vehicle (slot 1) is at the lane-change start step ``k`` and the
+    smallest bumper-to-bumper gap while the ego's body overlaps its lane (module doc); every
+    value None without an adjacent vehicle (and the first two without a lane change)."""
+    others = getattr(trace, "others", None)
+    out: dict[str, float | None] = {"lane_change_dx": None, "lane_change_opening_speed": None, "adjacent_min_gap_in_lane": None}
+    if others is None or others.shape[1] < 2:
+        return out
+    adj, ego = others[:, 1], trace.ego
+    if k is not None:
+        out["lane_change_dx"] = float(adj[k, 0] - ego[k, 0])
+        out["lane_change_opening_speed"] = float(adj[k, 4] - ego[k, 4])
+    in_lane = np.abs(adj[:, 1] - ego[:, 1]) < VEHICLE_WIDTH
+    if in_lane.any():
+        out["adjacent_min_gap_in_lane"] = float((np.abs(adj[in_lane, 0] - ego[in_lane, 0]) - VEHICLE_LENGTH).min())
+    return out
+
+
 def details(trace: Any, scenario: Any) -> dict[str, Any]:
     """Every blocked-escape measurement (module doc), for the run record."""
     onset = F2R.lead_onset_time(trace)
@@ -89,6 +117,7 @@ def details(trace: Any, scenario: Any) -> dict[str, Any]:
         "lane_change_while_blocked": blocked,
         "brake_before_lane_change": None if k is None else bool(brake.size and brake[0] < k),
         "min_acceleration": F2R.min_acceleration_after_onset(trace),
+        **beside_adjacent(trace, k),
     }
     if onset is not None:
         out["brake_rt"] = R.brake_response_time(trace, onset)
