@@ -128,6 +128,48 @@ def test_driver_with_a_padded_slot_acts_as_the_one_vehicle_driver():
     assert s1.particles.shape == i1.particles.shape and s2.particles.shape == (2,) + i1.particles.shape
 
 
+
+def test_surprise_attribution_per_slot_is_a_diagnostic_of_the_same_run():
+    """``Driver.attribution``: the per-slot conflict part of the surprise. It changes no number
+    of the run; a vehicle far behind carries none of it; with the min rule the combined part lies
+    between the largest slot's value and their sum; with one slot it is the conflict part."""
+    from aidm.agent.driver import Driver
+    from aidm.agent.preferences import COMPONENTS
+
+    i_cs = COMPONENTS.index("collision_safety")
+    sc = front_to_rear(15, 1.0, n_steps=6)
+    params = resolve("published", "full", scenario_overrides=sc.driver_overrides)
+    plain = Driver(params, sc.road, sc.other_norms, sc.dt, n_others=3)
+    diag = Driver(params, sc.road, sc.other_norms, sc.dt, n_others=3, attribution=True)
+    one = Driver(params, sc.road, sc.other_norms, sc.dt, attribution=True)
+    ego = np.array([0.0, 0.0, 0.0, 0.0, 15.0])
+    lead = np.array([15.0 + 4.2, 0.0, 0.0, 0.0, 15.0, 0.0, 0.0])
+    near = np.array([8.0 + 4.2, 0.0, 0.0, 0.0, 13.0, 0.0, 0.0])  # a nearer, slower vehicle in the ego lane
+    far = np.array([-300.0, 3.65, 0.0, 0.0, 15.0, 0.0, 0.0])
+    key = jax.random.key(5)
+    obs = lambda: np.stack([_obs(ego, lead), _obs(ego, near), _obs(ego, far)])  # noqa: E731
+    sp, sd, s1 = plain.init(obs(), key), diag.init(obs(), key), one.init(_obs(ego, lead), key)
+    seen = 0.0
+    for k in range(4):
+        kk = jax.random.fold_in(key, k)
+        ap, sp, ip = plain.step(sp, obs(), kk)
+        ad, sd, idg = diag.step(sd, obs(), kk)
+        a1, s1, i1 = one.step(s1, _obs(ego, lead), kk)
+        assert ip.conflict_by_slot is None and i1.conflict_by_slot.shape == (1,)
+        np.testing.assert_array_equal(ad, ap)
+        np.testing.assert_array_equal(idg.components_executed, ip.components_executed)
+        assert idg.surprise == ip.surprise
+        by = idg.conflict_by_slot
+        combined = -idg.components_reference[i_cs]
+        assert by.shape == (3,) and np.all(by >= 0) and by[2] == 0.0
+        tol = 1e-6 * max(1.0, combined)
+        assert by.max() - tol <= combined <= by.sum() + tol
+        np.testing.assert_allclose(i1.conflict_by_slot[0], -i1.components_reference[i_cs], rtol=1e-9, atol=1e-9)
+        seen = max(seen, by[1])
+        lead, near = lead + np.array([3.0, 0, 0, 0, 0, 0, 0]), near + np.array([2.6, 0, 0, 0, 0, 0, 0])
+        ego = ego + np.array([3.0, 0, 0, 0, 0])
+    assert seen > 1.0  # the nearer vehicle carries a part of the surprise
+
 def test_driver_refuses_wrong_shapes_and_slot_counts():
     from aidm.agent.driver import Driver
 

@@ -17,6 +17,15 @@ one shared EFE (docs/model.md §7). Per step (docs/model.md §6.3):
    re-plan (K = 20) and E := 0;
 5. the first action of the resulting (already pedal-projected) plan is returned.
 Steps 1–4 (up to the decision) are one compiled call; the re-plan is a second one.
+
+Diagnostic, off by default (``Driver.attribution``): which other vehicle carries the surprise.
+The surprise stays one scalar per step; with ``attribution`` set, each step also reports
+``StepInfo.conflict_by_slot`` (K,) [nats]: minus the collision-and-safety component of the
+extended reference plan (the plan whose surprise decides the re-plan) scored with only slot k
+active, on the step's own observation draws. The vehicle-dependent part of the surprise is that
+component (the other six are ego-only); with the ``min`` combination the combined part lies
+between the largest slot's value and the slots' sum. It is a third compiled call (K scorings of
+one policy), made only when asked for, so the default step costs nothing more.
 """
 
 from __future__ import annotations
@@ -77,6 +86,7 @@ class StepInfo(NamedTuple):
     predicted_xy_all: np.ndarray | None = None  # (K, H, N, 2)
     particles_all: np.ndarray | None = None  # (K, N, 12)
     active: np.ndarray | None = None  # (K,) bool, the slots that held a vehicle this step
+    conflict_by_slot: np.ndarray | None = None  # (K,) [nats] with Driver.attribution (module doc), else None
 
 
 _CACHE: dict = {}
@@ -273,6 +283,18 @@ def _build(params: DriverParams, road, slot_norms: tuple, dt: float):
         return pol, comp, ego_rollout(num, dt, ctx["ego0"], pol[None])[0]
 
     @jax.jit
+    def attribute(num, ctx, policy):
+        """(K,) minus the collision-and-safety component of ``policy`` (H, 2) scored with only
+        slot k active (padded slots stay inactive): slot k's share of the surprise."""
+        i_cs = COMPONENTS.index("collision_safety")
+        out = []
+        for k in range(n_slots):
+            one = jnp.arange(n_slots) == k
+            active = one if "active" not in ctx else one & ctx["active"]
+            out.append(-pragmatic(num, {**ctx, "active": active}, policy[None])[0, i_cs])
+        return jnp.stack(out)
+
+    @jax.jit
     def initial(num, obs, key):
         return initial_particles(num, obs, key, n)
 
@@ -280,7 +302,7 @@ def _build(params: DriverParams, road, slot_norms: tuple, dt: float):
     def next_count(num, a_prev, count, a):
         return pedal_step(num, pl.pedals.hold_steps, a_prev, count, a)[1]
 
-    return prepare, replan, initial, next_count
+    return prepare, replan, initial, next_count, attribute
 
 
 class Driver:
@@ -292,9 +314,12 @@ class Driver:
     part (columns 5-11) is NaN is an empty slot: it costs nothing (its conflict and epistemic
     terms are masked to 0), and when a vehicle appears in it the slot's belief is built from
     that first look. The driver still sees only observations.
+
+    ``attribution`` (default False; may be set at any time): report ``StepInfo.conflict_by_slot``,
+    the per-slot part of the surprise (module doc); a diagnostic that changes no number of the run.
     """
 
-    def __init__(self, params: DriverParams, road, norms, dt: float = 0.2, n_others: int = 1):
+    def __init__(self, params: DriverParams, road, norms, dt: float = 0.2, n_others: int = 1, attribution: bool = False):
         self.params = params
         self.road = road
         self.n_others = n_others
@@ -302,7 +327,9 @@ class Driver:
         self.norms = tuple(norms)
         self.dt = float(dt)
         self.num = numeric(params)
-        self._prepare, self._replan, self._initial, self._next_count = _compiled(params, road, self.slot_norms, self.dt)
+        self._prepare, self._replan, self._initial, self._next_count, self._attribute = _compiled(
+            params, road, self.slot_norms, self.dt)
+        self.attribution = bool(attribution)
         self._rate_log10 = params.accumulator.log10_rate
         self.components = COMPONENTS
 
@@ -365,6 +392,7 @@ class Driver:
         evidence = accumulator.accumulate(float(state.evidence), eps, self._rate_log10)
         replanned = accumulator.must_replan(evidence, acc.threshold, acc.enabled)
         planned_ego = summary["planned_ego"]
+        by_slot = np.asarray(self._attribute(self.num, ctx, pol)) if self.attribution else None
         comp_exec = comp_ref
         if replanned:
             pol, comp_exec, planned_ego = self._replan(self.num, state, ctx, k_replan)
@@ -404,5 +432,6 @@ class Driver:
             predicted_xy_all=every(pred),
             particles_all=every(parts),
             active=active_np,
+            conflict_by_slot=by_slot,
         )
         return np.asarray(action), new_state, info
