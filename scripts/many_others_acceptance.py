@@ -8,7 +8,16 @@ one row per condition: the outcome of each variant, and per variant the counts o
 with the adjacent vehicle and of lane changes started while it overlapped the ego (one car
 length of margin), and whether the driver braked before changing lane. ``cut-in-with-lead``
 counts the seeds without a collision with the lead and the seeds whose first re-plan after the
-cut-in's onset exists. Each run's record row goes to <out>/runs.csv (kind ``details``).
+cut-in's onset exists, and which vehicle carries the surprise that triggers that re-plan: the
+driver runs with ``Driver.attribution`` (the per-slot conflict part of the surprise, a
+diagnostic that changes no number of the run), and each row adds, for the first re-plan after
+the onset, the slot with the larger conflict part at the triggering step
+(``trigger_slot_at_step``: 0 = the cut-in vehicle, 1 = the lead) and summed over the steps whose
+evidence it accumulated (since the previous re-plan, ``trigger_slot_window``), the cut-in
+vehicle's share of the two slots' parts in each (``cut_in_share_at_step``,
+``cut_in_share_window``), and the surprise's ego-only part at the triggering step
+(``ego_only_surprise_at_step``: the surprise minus the combined conflict part). Each run's
+record row goes to <out>/runs.csv (kind ``details``).
 """
 
 from __future__ import annotations
@@ -44,9 +53,51 @@ def _one(job):
     sc = build("blocked-escape", **kw) if kind == "blocked-escape" else load_scenario("cut_in_with_lead")
     params = resolve("published", "full", scenario_overrides=sc.driver_overrides)
     t0 = time.perf_counter()
-    tr = run(sc, params, seed=run_seed(sc.name, dict(sc.condition), "full", rep))
+    seed = run_seed(sc.name, dict(sc.condition), "full", rep)
+    if kind == "blocked-escape":
+        tr = run(sc, params, seed=seed)
+        extra = {}
+    else:
+        tr, extra = _attributed_run(sc, params, seed)
     row = dict(get(kind).details(tr, sc))
-    return {**kw, "repetition": rep, **row, "wall_s": time.perf_counter() - t0}
+    return {**kw, "repetition": rep, **row, **extra, "wall_s": time.perf_counter() - t0}
+
+
+def _attributed_run(sc, params, seed):
+    """The run of ``aidm.sim.run(sc, params, seed)`` (the same numbers) with the driver's
+    per-slot surprise attribution recorded; returns (trace, the trigger fields of the module doc)."""
+    import numpy as np
+
+    from aidm.agent.preferences import COMPONENTS
+    from aidm.api import HumanDriver
+    from aidm.sim.run import ClosedLoop
+
+    loop = ClosedLoop(sc, HumanDriver.from_params(params, seed=seed, dt=sc.dt))
+    loop.reset()
+    loop.driver._driver.attribution = True  # the compiled driver the HumanDriver built for this road
+    by_slot, ego_only = [], []
+    i_cs = COMPONENTS.index("collision_safety")
+    while not loop.done:
+        loop.step()
+        info = loop.driver.explain().info
+        by_slot.append(info.conflict_by_slot)
+        ego_only.append(info.surprise + float(info.components_reference[i_cs]))
+    tr = loop.trace(particles=False)
+    by_slot = np.asarray(by_slot)  # (T, K)
+    after = np.flatnonzero(tr.replanned & (tr.t >= sc.onset_time - 1e-9))
+    out = {"trigger_slot_at_step": None, "trigger_slot_window": None, "cut_in_share_at_step": None,
+           "cut_in_share_window": None, "ego_only_surprise_at_step": None, "first_replan_t": None}
+    if after.size:
+        k = int(after[0])
+        before = np.flatnonzero(tr.replanned[:k])
+        window = by_slot[(int(before[-1]) + 1 if before.size else 0):k + 1].sum(axis=0)
+        step = by_slot[k]
+        share = lambda v: float(v[0] / v.sum()) if v.sum() > 0 else None  # noqa: E731
+        out.update(trigger_slot_at_step=int(np.argmax(step)), trigger_slot_window=int(np.argmax(window)),
+                   cut_in_share_at_step=share(step), cut_in_share_window=share(window),
+                   ego_only_surprise_at_step=float(ego_only[k]), first_replan_t=float(tr.t[k]),
+                   surprise_at_step=float(tr.surprise[k]))
+    return tr, out
 
 
 def main() -> int:
@@ -86,6 +137,16 @@ def main() -> int:
         react = sum(r["first_replan_after_onset"] is not None for r in rows)
         print(f"no collision with the lead: {ok}/{len(rows)}; a re-plan after the cut-in onset: {react}/{len(rows)}; "
               f"collisions with the cut-in vehicle: {sum(bool(r['cut_in_collision']) for r in rows)}")
+        by_cut_in = sum(r["trigger_slot_at_step"] == 0 for r in rows)
+        by_cut_in_w = sum(r["trigger_slot_window"] == 0 for r in rows)
+        both = sum(not r["lead_collision"] and r["trigger_slot_at_step"] == 0 for r in rows)
+        print(f"first re-plan after the onset carried by the cut-in vehicle (larger conflict part): at the triggering step "
+              f"{by_cut_in}/{len(rows)}, over its evidence window {by_cut_in_w}/{len(rows)}; "
+              f"no lead collision and triggered by the cut-in vehicle: {both}/{len(rows)}")
+        for r in sorted(rows, key=lambda r: r["repetition"]):
+            print(f"  seed {r['repetition']:2d}: re-plan at {r['first_replan_t']} s, cut-in share {r['cut_in_share_at_step']} "
+                  f"(window {r['cut_in_share_window']}), ego-only surprise {r['ego_only_surprise_at_step']}, "
+                  f"surprise {r.get('surprise_at_step')}, lead collision {r['lead_collision']}")
     print(f"wrote {args.out / 'runs.csv'}")
     return 0
 
