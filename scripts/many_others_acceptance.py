@@ -2,6 +2,7 @@
 
     python scripts/many_others_acceptance.py blocked-escape --seeds 0 [--speeds 15,25 --gaps 1.0,1.5] --out results/blocked_escape
     python scripts/many_others_acceptance.py cut-in-with-lead --seeds 0-15 --out results/cut_in_with_lead
+    python scripts/many_others_acceptance.py table results/blocked_escape/runs.csv [more runs.csv ...]
 
 ``blocked-escape`` runs the front-to-rear conditions x {none, alongside, approaching} and prints
 one row per condition: the outcome of each variant, and per variant the counts of collisions
@@ -18,6 +19,15 @@ vehicle's share of the two slots' parts in each (``cut_in_share_at_step``,
 ``cut_in_share_window``), and the surprise's ego-only part at the triggering step
 (``ego_only_surprise_at_step``: the surprise minus the combined conflict part). Each run's
 record row goes to <out>/runs.csv (kind ``details``).
+
+``table`` reads blocked-escape runs.csv files (e.g. several seed ranges) and prints the outcome
+table (Markdown, outcome counts over the seeds per condition and variant) and the acceptance
+counts: collisions with the adjacent vehicle and with the lead; lane changes that start while
+the adjacent vehicle overlaps the ego longitudinally (one car length of margin), split into
+those that merge behind it (ahead of the ego, dx > 0, and pulling away, v_adj > v_ego) and the
+rest, with the smallest bumper-to-bumper gap while the ego is in its lane; and, for each
+(condition, seed) whose ``none`` run changed lane, whether the blocked variant's run of the same
+seed brakes before any lane change (``brake_only``, or a lane change with braking first).
 """
 
 from __future__ import annotations
@@ -100,7 +110,69 @@ def _attributed_run(sc, params, seed):
     return tr, out
 
 
+def _table(paths: list[Path]) -> int:
+    import csv
+    from collections import Counter
+
+    def val(x):
+        if x in ("", None):
+            return None
+        if x in ("True", "False"):
+            return x == "True"
+        try:
+            return float(x)
+        except ValueError:
+            return x
+
+    rows = [{k: val(v) for k, v in r.items()} for p in paths for r in csv.DictReader(open(p))]
+    by = {(r["speed"], r["gap"], r["variant"], int(r["repetition"])): r for r in rows}
+    seeds = sorted({int(r["repetition"]) for r in rows})
+    conds = sorted({(r["speed"], r["gap"]) for r in rows})
+    print(f"{len(rows)} runs, seeds {seeds[0]}-{seeds[-1]} ({len(seeds)}), {len(conds)} conditions\n")
+    print("| speed | gap | " + " | ".join(VARIANTS) + " |")
+    print("|---|---|" + "---|" * len(VARIANTS))
+    short = {"lane_change": "LC", "brake_only": "B", "leave_road": "LR", "collision": "C", "no_response": "N"}
+    for s, g in conds:
+        cells = []
+        for v in VARIANTS:
+            rs = [by[k] for k in by if k[:3] == (s, g, v)]
+            c = Counter(r["outcome"] for r in rs)
+            blk = sum(bool(r["lane_change_while_blocked"]) for r in rs)
+            cell = " ".join(f"{short.get(o, o)} {n}" for o, n in sorted(c.items()))
+            cells.append(cell + (f" (blocked {blk})" if blk else ""))
+        print(f"| {s:g} | {g:g} | " + " | ".join(cells) + " |")
+    print("\n(B brake_only, LC lane_change, LR leave_road, C collision; counts over the seeds; blocked: lane"
+          " changes that started with the adjacent vehicle within 2 L centre to centre)\n")
+    for v in VARIANTS:
+        rs = [r for r in rows if r["variant"] == v]
+        lc = [r for r in rs if r["lane_change_start"] is not None]
+        blk = [r for r in lc if r["lane_change_while_blocked"]]
+        behind = [r for r in blk if r["lane_change_dx"] > 0 and r["lane_change_opening_speed"] > 0]
+        gaps = [r["adjacent_min_gap_in_lane"] for r in rs if r["adjacent_min_gap_in_lane"] is not None]
+        line = (f"{v}: {len(rs)} runs; adjacent collisions {sum(bool(r['adjacent_collision']) for r in rs)}, lead collisions "
+                f"{sum(bool(r['lead_collision']) for r in rs)}; lane changes {len(lc)} (braking first in "
+                f"{sum(bool(r['brake_before_lane_change']) for r in lc)}); started while blocked {len(blk)}")
+        if blk:
+            dxs = [r["lane_change_dx"] for r in blk]
+            line += (f" (merging behind a vehicle ahead that pulls away: {len(behind)}; dx at the start {min(dxs):.1f} to "
+                     f"{max(dxs):.1f} m)")
+        if gaps:
+            line += f"; smallest bumper-to-bumper gap while the ego is in the adjacent vehicle's lane: {min(gaps):.1f} m"
+        print(line)
+    for v in VARIANTS[1:]:
+        pairs = [(k, by.get((k[0], k[1], v, k[3]))) for k, r in by.items() if k[2] == "none" and r["outcome"] == "lane_change"]
+        pairs = [(k, r) for k, r in pairs if r is not None]
+        first = sum(r["outcome"] == "brake_only" or bool(r["brake_before_lane_change"]) for _, r in pairs)
+        none_first = sum(bool(by[k]["brake_before_lane_change"]) for k, _ in pairs)
+        print(f"none changed lane and {v} ran the same seed: {len(pairs)}; {v} brakes before any lane change in {first} "
+              f"({sum(r['outcome'] == 'brake_only' for _, r in pairs)} brake only); the none run itself braked first in "
+              f"{none_first}")
+    return 0
+
+
 def main() -> int:
+    if len(sys.argv) > 1 and sys.argv[1] == "table":
+        return _table([Path(p) for p in sys.argv[2:]])
     ap = argparse.ArgumentParser()
     ap.add_argument("kind", choices=["blocked-escape", "cut-in-with-lead"])
     ap.add_argument("--seeds", default="0")

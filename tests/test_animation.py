@@ -267,3 +267,43 @@ def test_cli_animates_a_trace_without_particles(tmp_path, kw):
     assert result.exit_code == 0, result.output
     assert "note: predicted particles" in result.stderr and "not stored in this trace" in result.stderr
     assert A.count_frames(out) == T
+
+
+# --------------------------------------------------------------------------- several other vehicles
+
+
+def _trace_with_others():
+    """The front-to-rear trace plus two vehicles in the adjacent lane (slots 1 and 2): one
+    beside the ego and one far ahead."""
+    tr = _trace("front-to-rear", speed=15.0, gap=1.0)
+    beside, ahead = tr.other.copy(), tr.other.copy()
+    beside[:, 0], beside[:, 1] = tr.ego[:, 0], 3.65
+    ahead[:, 0], ahead[:, 1] = 200.0 + 15.0 * tr.t, 3.65
+    tr.others = np.stack([tr.other, beside, ahead], axis=1)
+    return tr
+
+
+def test_run_figures_and_videos_draw_every_other_vehicle(tmp_path):
+    tr = _trace_with_others()
+    extra = F.extra_others(tr)
+    assert [label for _, _, label in extra] == ["vehicle 2", "vehicle 3"]
+    assert F.extra_others(_trace("front-to-rear", speed=15.0, gap=1.0)) == []
+    xlim, _ = F.view_limits(tr, F.road_of(tr), [0])
+    assert xlim[1] > 200.0  # the far vehicle is in view
+    fig = Figure()
+    FigureCanvasAgg(fig)
+    ax = fig.add_subplot()
+    F._draw_top_down(ax, tr, 2, F.road_of(tr), F.VEHICLE_LENGTH, F.VEHICLE_WIDTH)
+    boxes = {p.get_label(): p for p in ax.patches if p.get_label() in ("vehicle 2", "vehicle 3")}
+    assert set(boxes) == {"vehicle 2", "vehicle 3"}
+    centre = boxes["vehicle 2"].get_xy()[:4].mean(axis=0)
+    np.testing.assert_allclose(centre, tr.others[2, 1, :2], atol=1e-9)
+    assert F.plot_run(tr, tmp_path / "run.png").read_bytes()[:4] == b"\x89PNG"
+    # a trace file keeps every vehicle, and the video draws them
+    back = A.load_trace(tr.to_parquet(tmp_path / "run.parquet", particles=True))
+    np.testing.assert_array_equal(back.others, tr.others)
+    assert A.load_trace(_trace().to_parquet(tmp_path / "one.parquet")).others is None
+    with_others = next(iter(A.render_frames(tr, dpi=40)))
+    tr.others = None
+    without = next(iter(A.render_frames(tr, dpi=40)))
+    assert with_others.shape == without.shape and np.any(with_others != without)

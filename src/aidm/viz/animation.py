@@ -152,7 +152,7 @@ def load_trace(path: str | os.PathLike) -> Trace:
         components_executed=stack([f"pragmatic_{c}" for c in COMPONENTS]),
         belief_mean=stack([f"belief_mean_{n}" for n in belief_names]), belief_sd=stack([f"belief_sd_{n}" for n in belief_names]),
         collided=col("collided", bool), departed=col("departed", bool), predicted_ov_xy=predicted, planned_ego=planned,
-        belief_particles=belief_particles, meta=meta, timing={},
+        belief_particles=belief_particles, meta=meta, timing={}, others=_others_columns(table, names, stack(other_cols)),
     )
 
 
@@ -224,6 +224,18 @@ def _write_gif(frames: Iterator[np.ndarray], path: Path, fps: float) -> int:
 # ----------------------------------------------------------------------------- frames
 
 
+def _others_columns(table, names: set, first: np.ndarray) -> np.ndarray | None:
+    """(T, K, 7) every other vehicle from the ``other{k}_*`` columns of a trace with several
+    (``Trace.columns``), the first being ``other_*``; None where the file holds one."""
+    extra = []
+    k = 1
+    while all(f"other{k}_{n}" in names for n in STATE_NAMES + ("a", "omega")):
+        extra.append(np.stack([np.asarray(table.column(f"other{k}_{n}").to_numpy(zero_copy_only=False), dtype=float)
+                               for n in STATE_NAMES + ("a", "omega")], axis=1))
+        k += 1
+    return np.stack([first, *extra], axis=1) if extra else None
+
+
 class _Scene:
     """The figure of a video, built once; ``frame(k)`` moves its artists to step k and returns
     the RGB pixels."""
@@ -265,6 +277,10 @@ class _Scene:
                      style="italic", zorder=11, bbox={"boxstyle": "round,pad=0.25", "fc": "white", "ec": "0.6", "alpha": 0.85})
         self.ego_patch = F.draw_vehicle(top, tr.ego[0], F.EGO_COLOUR, "ego", length, width)
         self.ov_patch = F.draw_vehicle(top, tr.other[0], F.OTHER_COLOUR, ov, length, width)
+        # the other vehicles after the first: their boxes and trails (states (T, 7), trail, patches)
+        self.extra = [(states, top.plot([], [], color=colour, lw=0.9, alpha=0.5, zorder=4)[0],
+                       F.draw_vehicle(top, states[0], colour, label, length, width))
+                      for states, colour, label in F.extra_others(tr)]
         top.set_title(" ", fontsize=10)  # room for the clock and the status line above the view
         self.clock = top.text(0.0, 1.012, "", transform=top.transAxes, ha="left", va="bottom", fontsize=10, zorder=10)
         self.status = top.text(1.0, 1.012, "", transform=top.transAxes, ha="right", va="bottom", fontsize=10, color="tab:red",
@@ -320,7 +336,8 @@ class _Scene:
         fig.suptitle(self.title, fontsize=10)
         self.animated = sorted(
             [self.pred, self.trail_ego, self.trail_ov, self.belief, self.plan, *self.ego_patch, *self.ov_patch, self.status,
-             self.e_bar, self.e_text, *(line for line, _ in self.lines), *self.cursors, self.clock],
+             self.e_bar, self.e_text, *(line for line, _ in self.lines), *self.cursors, self.clock,
+             *(a for _, trail, patches in self.extra for a in (trail, *patches))],
             key=lambda a: a.get_zorder())
         self._freeze(road)
 
@@ -348,6 +365,9 @@ class _Scene:
         F.place_vehicle(self.ov_patch, tr.other[k], length, width)
         self.trail_ego.set_data(tr.ego[: k + 1, 0], tr.ego[: k + 1, 1])
         self.trail_ov.set_data(tr.other[: k + 1, 0], tr.other[: k + 1, 1])
+        for states, trail, patches in self.extra:
+            F.place_vehicle(patches, states[k], length, width)
+            trail.set_data(states[: k + 1, 0], states[: k + 1, 1])
         pred = tr.predicted_ov_xy[k]  # (H, N, 2)
         self.pred.set_segments([pred[:, j, :] for j in range(pred.shape[1])] if pred.size else [])
         if tr.belief_particles is not None and tr.belief_particles.size:

@@ -41,6 +41,8 @@ BELIEF_COLOUR = "tab:orange"
 PAVED_COLOUR = "0.88"
 REGION_COLOUR = "tab:purple"
 N_PRAGMATIC = 7  # COMPONENTS[:7]; the 8th (epistemic) is not a log-preference
+EXTRA_COLOURS = ("tab:brown", "tab:olive", "tab:cyan", "tab:pink", "tab:gray", "goldenrod", "tab:green")
+"""Colours of the other vehicles after the first (slots 1..K-1 of ``Trace.others``), in order."""
 
 
 # ----------------------------------------------------------------------------- run facts
@@ -78,6 +80,16 @@ def snapshot_step(trace: Trace) -> int:
 def other_name(trace: Trace) -> str:
     """What the panels call the other vehicle: ``lead`` in front-to-rear runs, else ``OV``."""
     return "lead" if trace.meta.get("scenario", "front-to-rear") == "front-to-rear" else "OV"
+
+
+def extra_others(trace: Trace) -> list[tuple[np.ndarray, str, str]]:
+    """The other vehicles after the first, as (true states (T, 7), colour, label) per slot
+    1..K-1 of ``trace.others`` (empty for a one-vehicle trace). The driver's predictions and
+    belief drawn in the panels are those of the first vehicle (what the trace records)."""
+    others = getattr(trace, "others", None)
+    if others is None or others.ndim != 3 or others.shape[1] < 2:
+        return []
+    return [(others[:, k], EXTRA_COLOURS[(k - 1) % len(EXTRA_COLOURS)], f"vehicle {k + 1}") for k in range(1, others.shape[1])]
 
 
 def road_of(trace: Trace) -> StraightRoad:
@@ -157,7 +169,7 @@ def view_limits(trace: Trace, road: StraightRoad, steps, length: float = VEHICLE
     """(x limits, y limits) [m] covering both vehicles (and the planned ego trajectory) at
     ``steps``, the stop lines and the road strip between its edges."""
     steps = np.atleast_1d(np.asarray(steps, dtype=int))
-    pts = [trace.ego[steps, :2], trace.other[steps, :2]]
+    pts = [trace.ego[steps, :2], trace.other[steps, :2], *(states[steps, :2] for states, _, _ in extra_others(trace))]
     if include_plans and trace.planned_ego.size:
         pts.append(trace.planned_ego[steps][..., :2].reshape(-1, 2))
     pts += [np.array([sl.start, sl.end], dtype=float) for sl in road.stop_lines]
@@ -231,6 +243,9 @@ def _draw_top_down(ax, trace: Trace, k: int, road: StraightRoad, length: float, 
     ax.plot([], [], color=OTHER_COLOUR, lw=0.8, alpha=0.5, label=f"predicted {other_name(trace)} particles")
     draw_vehicle(ax, ego, EGO_COLOUR, "ego", length, width)
     draw_vehicle(ax, other, OTHER_COLOUR, other_name(trace), length, width)
+    for states, colour, label in extra_others(trace):
+        ax.plot(states[: k + 1, 0], states[: k + 1, 1], color=colour, lw=0.8, alpha=0.5)
+        draw_vehicle(ax, states[k], colour, label, length, width)
     if has_junction(road):
         ax.set_aspect("equal", adjustable="box")
     ax.set_xlabel("x [m]")
@@ -298,6 +313,8 @@ def plot_run(
     ax_v.plot(t, trace.ego[:, 4], color=EGO_COLOUR, label="ego")
     ax_v.plot(t, trace.other[:, 4], color=OTHER_COLOUR, lw=2.0, alpha=0.7, label=f"{ov} (true)")
     _band(ax_v, t, bm[:, L.OV_V], bs[:, L.OV_V], BELIEF_COLOUR, f"{ov} (belief mean ± sd)")
+    for states, colour, label in extra_others(trace):
+        ax_v.plot(t, states[:, 4], color=colour, lw=1.2, alpha=0.8, label=f"{label} (true)")
     ax_v.set_ylabel("v [m/s]")
 
     ax_a.step(t, trace.action[:, 0], where="post", color=EGO_COLOUR, label="ego (executed)")
@@ -310,6 +327,8 @@ def plot_run(
 
     ax_y.plot(t, trace.ego[:, 1], color=EGO_COLOUR, label="ego")
     ax_y.plot(t, trace.other[:, 1], color=OTHER_COLOUR, label=ov)
+    for states, colour, label in extra_others(trace):
+        ax_y.plot(t, states[:, 1], color=colour, label=label)
     for y_line in _lane_lines(road):
         ax_y.axhline(y_line, color="0.4", lw=0.8, ls="--")
     ax_y.set_ylabel("lateral position y [m]")
