@@ -73,7 +73,7 @@ def main() -> int:
                         "plan_end_y": float(plan[-1, 1])})
         rows.append(row)
     tr = loop.trace(particles=False)
-    left = np.flatnonzero(np.abs(tr.ego[:, 1]) > LANE_LEAVE_OFFSET)
+    left = np.flatnonzero(tr.ego[:, 1] > LANE_LEAVE_OFFSET)
     k0 = int(left[0]) if left.size else None
     print(f"{sc.name} speed {args.speed} gap {args.gap} seed {args.seed}: lane-change start step {k0}"
           + (f" (t = {tr.t[k0]:.1f} s)" if k0 is not None else ""))

@@ -17,7 +17,8 @@ the onset, the slot with the larger conflict part at the triggering step
 evidence it accumulated (since the previous re-plan, ``trigger_slot_window``), the cut-in
 vehicle's share of the two slots' parts in each (``cut_in_share_at_step``,
 ``cut_in_share_window``), and the surprise's ego-only part at the triggering step
-(``ego_only_surprise_at_step``: the surprise minus the combined conflict part). Each run's
+(``ego_only_surprise_at_step``: the surprise minus the combined conflict part), and the number of
+re-plans before the onset (``replans_before_onset``: 0 makes that re-plan the run's first). Each run's
 record row goes to <out>/runs.csv (kind ``details``).
 
 ``table`` reads blocked-escape runs.csv files (e.g. several seed ranges) and prints the outcome
@@ -96,7 +97,8 @@ def _attributed_run(sc, params, seed):
     by_slot = np.asarray(by_slot)  # (T, K)
     after = np.flatnonzero(tr.replanned & (tr.t >= sc.onset_time - 1e-9))
     out = {"trigger_slot_at_step": None, "trigger_slot_window": None, "cut_in_share_at_step": None,
-           "cut_in_share_window": None, "ego_only_surprise_at_step": None, "first_replan_t": None}
+           "cut_in_share_window": None, "ego_only_surprise_at_step": None, "first_replan_t": None,
+           "replans_before_onset": int(np.sum(tr.replanned & (tr.t < sc.onset_time - 1e-9)))}
     if after.size:
         k = int(after[0])
         before = np.flatnonzero(tr.replanned[:k])
@@ -124,8 +126,12 @@ def _table(paths: list[Path]) -> int:
         except ValueError:
             return x
 
-    rows = [{k: val(v) for k, v in r.items()} for p in paths for r in csv.DictReader(open(p))]
-    by = {(r["speed"], r["gap"], r["variant"], int(r["repetition"])): r for r in rows}
+    by = {}
+    for p in paths:  # a run in a later file replaces the same run in an earlier one
+        for r in csv.DictReader(open(p)):
+            r = {k: val(v) for k, v in r.items()}
+            by[(r["speed"], r["gap"], r["variant"], int(r["repetition"]))] = r
+    rows = list(by.values())
     seeds = sorted({int(r["repetition"]) for r in rows})
     conds = sorted({(r["speed"], r["gap"]) for r in rows})
     print(f"{len(rows)} runs, seeds {seeds[0]}-{seeds[-1]} ({len(seeds)}), {len(conds)} conditions\n")
@@ -150,7 +156,9 @@ def _table(paths: list[Path]) -> int:
         behind = [r for r in blk if r["lane_change_dx"] > 0 and r["lane_change_opening_speed"] > 0]
         gaps = [r["adjacent_min_gap_in_lane"] for r in rs if r["adjacent_min_gap_in_lane"] is not None]
         line = (f"{v}: {len(rs)} runs; adjacent collisions {sum(bool(r['adjacent_collision']) for r in rs)}, lead collisions "
-                f"{sum(bool(r['lead_collision']) for r in rs)}; lane changes {len(lc)} (braking first in "
+                f"{sum(bool(r['lead_collision']) for r in rs)}; evasions to the right {sum(bool(r.get('right_excursion')) for r in rs)}"
+                f" (off the road {sum(bool(r.get('right_excursion')) and bool(r['departed']) for r in rs)}); "
+                f"lane changes {len(lc)} (braking first in "
                 f"{sum(bool(r['brake_before_lane_change']) for r in lc)}); started while blocked {len(blk)}")
         if blk:
             dxs = [r["lane_change_dx"] for r in blk]
@@ -211,10 +219,11 @@ def main() -> int:
               f"collisions with the cut-in vehicle: {sum(bool(r['cut_in_collision']) for r in rows)}")
         by_cut_in = sum(r["trigger_slot_at_step"] == 0 for r in rows)
         by_cut_in_w = sum(r["trigger_slot_window"] == 0 for r in rows)
-        both = sum(not r["lead_collision"] and r["trigger_slot_at_step"] == 0 for r in rows)
+        both = sum(not r["lead_collision"] and r["trigger_slot_at_step"] == 0 and r["replans_before_onset"] == 0 for r in rows)
+        print(f"runs with a re-plan before the onset: {sum(r['replans_before_onset'] > 0 for r in rows)}/{len(rows)}")
         print(f"first re-plan after the onset carried by the cut-in vehicle (larger conflict part): at the triggering step "
               f"{by_cut_in}/{len(rows)}, over its evidence window {by_cut_in_w}/{len(rows)}; "
-              f"no lead collision and triggered by the cut-in vehicle: {both}/{len(rows)}")
+              f"no lead collision, no re-plan before the onset and the first re-plan triggered by the cut-in vehicle: {both}/{len(rows)}")
         for r in sorted(rows, key=lambda r: r["repetition"]):
             print(f"  seed {r['repetition']:2d}: re-plan at {r['first_replan_t']} s, cut-in share {r['cut_in_share_at_step']} "
                   f"(window {r['cut_in_share_window']}), ego-only surprise {r['ego_only_surprise_at_step']}, "

@@ -320,6 +320,9 @@ def test_blocked_escape_builds_the_grid_and_measures_a_blocked_lane_change():
     assert set(BE.beside_adjacent(SimpleNamespace(ego=ego, others=others[:, :1]), k).values()) == {None}
     others[:, 1, 0] = ego[:, 0] + 9.0
     assert BE.lane_change(SimpleNamespace(ego=ego, others=others)) == (3, False)
+    # an evasion to the right (toward the shoulder) is no lane change into the adjacent lane
+    others[:, 1, 0] = ego[:, 0] + 5.0
+    assert BE.lane_change(SimpleNamespace(ego=ego * np.array([1, -1, 1, 1, 1]), others=others)) == (None, None)
 
 
 @pytest.mark.slow

@@ -12,8 +12,10 @@
   columns: a kind's fields become columns of the results store's schema, which stays as it is
   in this change. ``FIELDS``: which vehicle the ego collided with (``lead_collision``, ``adjacent_collision``),
   when its lane change started (``lane_change_start``: the first step whose ego centre is more
-  than (w - d)/2 = 0.965 m from its lane centre, i.e. its body begins to leave its lane; from
-  the lead onset [s]) and whether the adjacent vehicle then overlapped the ego longitudinally
+  than (w - d)/2 = 0.965 m from its lane centre *toward the adjacent (left) lane*, i.e. its body
+  reaches the marking it crosses to change lane; from the lead onset [s]. An evasion to the right,
+  onto the shoulder and off the road, is no lane change into the occupied lane:
+  ``right_excursion`` flags a run whose ego centre went more than 0.965 m to the right) and whether the adjacent vehicle then overlapped the ego longitudinally
   with one car length of margin (``lane_change_while_blocked``: |x_adj - x_ego| < 2 L), the
   brake onset (a <= -1 m/s^2) relative to that lane-change start (``brake_before_lane_change``),
   and the minimum acceleration. Where the adjacent vehicle was at the lane-change start and how
@@ -51,7 +53,8 @@ OVERLAP_MARGIN = VEHICLE_LENGTH
 FIELDS = (
     Field("lead_collision", bool, None, "the ego collided with the lead (slot 0)"),
     Field("adjacent_collision", bool, None, "the ego collided with the adjacent-lane vehicle (slot 1)"),
-    Field("lane_change_start", float, "s", "lead onset to the first step with the ego centre > 0.965 m from its lane centre"),
+    Field("lane_change_start", float, "s", "lead onset to the first step with the ego centre > 0.965 m left of its lane centre (toward the adjacent lane)"),
+    Field("right_excursion", bool, None, "the ego centre went > 0.965 m right of its lane centre (toward the shoulder)"),
     Field("lane_change_while_blocked", bool, None, "at that step the adjacent vehicle overlapped the ego longitudinally (one car length margin)"),
     Field("brake_before_lane_change", bool, None, "the ego braked (a <= -1 m/s^2) before its lane change started (null: no lane change)"),
     Field("min_acceleration", float, "m/s^2", "minimum executed a_long at or after the lead onset"),
@@ -72,8 +75,9 @@ def _collisions(trace: Any) -> tuple[bool, bool]:
 
 
 def lane_change(trace: Any) -> tuple[int | None, bool | None]:
-    """(step of the lane-change start or None, whether the adjacent vehicle overlapped then)."""
-    left = np.flatnonzero(np.abs(trace.ego[:, 1]) > LANE_LEAVE_OFFSET)
+    """(step of the lane-change start toward the adjacent (left) lane or None, whether the
+    adjacent vehicle overlapped then)."""
+    left = np.flatnonzero(trace.ego[:, 1] > LANE_LEAVE_OFFSET)
     if left.size == 0:
         return None, None
     k = int(left[0])
@@ -115,6 +119,7 @@ def details(trace: Any, scenario: Any) -> dict[str, Any]:
         "adjacent_collision": adj_hit,
         "lane_change_start": None if k is None or onset is None else float(trace.t[k] - onset),
         "lane_change_while_blocked": blocked,
+        "right_excursion": bool(np.any(trace.ego[:, 1] < -LANE_LEAVE_OFFSET)),
         "brake_before_lane_change": None if k is None else bool(brake.size and brake[0] < k),
         "min_acceleration": F2R.min_acceleration_after_onset(trace),
         **beside_adjacent(trace, k),
