@@ -112,6 +112,12 @@ def _attributed_run(sc, params, seed):
     return tr, out
 
 
+def _q(xs: list[float]) -> str:
+    import statistics
+
+    return f"{statistics.median(xs):+.2f} [{min(xs):+.2f}, {max(xs):+.2f}]" if xs else "n/a"
+
+
 def _table(paths: list[Path]) -> int:
     import csv
     from collections import Counter
@@ -172,9 +178,12 @@ def _table(paths: list[Path]) -> int:
         pairs = [(k, r) for k, r in pairs if r is not None]
         first = sum(r["outcome"] == "brake_only" or bool(r["brake_before_lane_change"]) for _, r in pairs)
         none_first = sum(bool(by[k]["brake_before_lane_change"]) for k, _ in pairs)
+        later = [r["lane_change_start"] - by[k]["lane_change_start"] for k, r in pairs if r["lane_change_start"] is not None]
+        harder = [r["min_acceleration"] - by[k]["min_acceleration"] for k, r in pairs]
         print(f"none changed lane and {v} ran the same seed: {len(pairs)}; {v} brakes before any lane change in {first} "
               f"({sum(r['outcome'] == 'brake_only' for _, r in pairs)} brake only); the none run itself braked first in "
-              f"{none_first}")
+              f"{none_first}; {v}'s lane change starts later than none's by {_q(later)} s (median [min, max]) and its "
+              f"minimum acceleration differs by {_q(harder)} m/s^2")
     return 0
 
 
