@@ -1,6 +1,6 @@
 """Issue 24 acceptance runs: the blocked-escape outcome table and the cut-in with a lead.
 
-    python scripts/many_others_acceptance.py blocked-escape --seeds 0 [--speeds 15,25 --gaps 1.0,1.5] --out results/blocked_escape
+    python scripts/many_others_acceptance.py blocked-escape --seeds 0 [--speeds 15,25 --gaps 1.0,1.5 --variants none,alongside] --out results/blocked_escape
     python scripts/many_others_acceptance.py cut-in-with-lead --seeds 0-15 --out results/cut_in_with_lead
     python scripts/many_others_acceptance.py table results/blocked_escape/runs.csv [more runs.csv ...]
 
@@ -195,6 +195,7 @@ def main() -> int:
     ap.add_argument("--seeds", default="0")
     ap.add_argument("--speeds", default=",".join(str(s) for s in SPEEDS))
     ap.add_argument("--gaps", default=",".join(str(g) for g in GAPS))
+    ap.add_argument("--variants", default=",".join(VARIANTS))
     ap.add_argument("--workers", type=int, default=1)
     ap.add_argument("--out", type=Path, required=True)
     args = ap.parse_args()
@@ -203,7 +204,8 @@ def main() -> int:
     if args.kind == "blocked-escape":
         speeds = [float(x) for x in args.speeds.split(",")]
         gaps = [float(x) for x in args.gaps.split(",")]
-        jobs = [("blocked-escape", {"speed": s, "gap": g, "variant": v}, r) for s in speeds for g in gaps for v in VARIANTS
+        variants = args.variants.split(",")
+        jobs = [("blocked-escape", {"speed": s, "gap": g, "variant": v}, r) for s in speeds for g in gaps for v in variants
                 for r in seeds]
     else:
         jobs = [("cut-in-with-lead", {}, r) for r in seeds]
