@@ -244,6 +244,7 @@ BAD_MANY = {
                            "others[1].start: overlaps others[0] at the start"),
     "overlapping the ego": (lambda t: t.replace(_LEAD_START, "start = { x = 2.0, y = 0.5, v = 20.0 }"),
                             "others[1].start: overlaps ego at the start"),
+    "entry missing its start": (lambda t: t.replace(_LEAD_START + "\n", ""), "others[1].start: missing"),
     "entry missing its script": (lambda t: t.replace('script = { kind = "constant" }\n', ""), "others[1].script: missing"),
     "entry missing its norms": (lambda t: t[:t.rindex("norms = [")], "others[1].norms: missing"),
     "both forms": (lambda t: t.replace("[ego]", "[other]\nx = 5.0\n\n[ego]"), "others: give either other"),
