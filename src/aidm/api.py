@@ -49,6 +49,7 @@ from aidm._model import StrictModel, param
 from aidm.world.geometry import LANE_WIDTH, VEHICLE_WIDTH
 from aidm.world.norms import LaneNorm, Norm, RegionNorm, SpeedNorm
 from aidm.world.road import Band, Lane, StraightRoad
+from aidm.world.visibility import HiddenPrior, Occluder
 
 __all__ = ["Action", "Explanation", "HumanDriver", "InputError", "RoadDescription", "VehicleState"]
 
@@ -206,6 +207,8 @@ class RoadDescription(StrictModel):
     others_norms: tuple[tuple[Norm, ...], ...] | None = Field(
         None, description="per other-vehicle slot, the norms that slot's vehicle is expected to follow (None: other_norms for every slot)")
     driver_overrides: dict[str, Any] = param({}, "-", "scenario", "driver parameters the published preset applies on this road")
+    occluders: tuple[Occluder, ...] = Field((), description="static sight-blocking rectangles the driver knows (aidm.world.visibility)")
+    hidden: HiddenPrior | None = Field(None, description="what the driver expects of a road user that may be hidden behind them")
 
     def __init__(self, **data: Any):
         try:
@@ -297,6 +300,11 @@ class RoadDescription(StrictModel):
     def from_scenario(cls, scenario: Any) -> "RoadDescription":
         """The road, the other vehicle's norms and the driver overrides of an
         ``aidm.world.scenario.Scenario`` (with several other vehicles, each one's norms per slot)."""
+        if getattr(scenario, "hidden", None) is not None:  # the hidden road user is no slot (aidm.agent.hidden)
+            visible = [o for i, o in enumerate(scenario.others) if i != scenario.hidden.index]
+            per_slot = tuple(tuple(o.norms) for o in visible)
+            return cls(road=scenario.road, other_norms=per_slot[0], others_norms=per_slot, driver_overrides=dict(scenario.driver_overrides),
+                       occluders=tuple(scenario.occluders), hidden=scenario.hidden.prior)
         if scenario.others is not None:
             per_slot = tuple(tuple(o.norms) for o in scenario.others)
             return cls(road=scenario.road, other_norms=per_slot[0], others_norms=per_slot,
@@ -595,7 +603,7 @@ class HumanDriver:
     # --- running -----------------------------------------------------------------------
 
     def reset(self, road: RoadDescription, ego: VehicleState, other: "VehicleState | Sequence[VehicleState | None]", *,
-              seed: int | None = None, slots: int | None = None) -> None:
+              seed: int | None = None, slots: int | None = None, hidden: "VehicleState | None" = None) -> None:
         """Start (or restart) the driver at t = 0: its belief is built from a first look at
         ``ego`` and ``other``, its plan is empty (hold), its desired speed is the ego's speed
         (plus ``preferences.speed_offset``).
@@ -612,6 +620,9 @@ class HumanDriver:
           slots: K, the number of other-vehicle slots the driver is compiled for (default:
             the length of the list, 1 for a single state); a list shorter than K is padded
             with empty slots, which cost nothing. One slot is the one-vehicle driver exactly.
+          hidden: with ``road.hidden`` (a road user that may be hidden behind ``road.occluders``),
+            its true state, or None where nobody is there; the driver perceives it only while
+            it is in sight (``aidm.agent.hidden``).
 
         The ego's centre must lie between the road edges and the other vehicles' on the paved
         area (the road strip or a paved region): a state outside usually means another frame
@@ -644,14 +655,22 @@ class HumanDriver:
                                                        f"(road strip y in [{r.edge_right_y:g}, {r.edge_left_y:g}] m and {len(r.paved)} paved region(s))")
         pre = self._prebuilt
         norms = self._slot_norms(road, n_slots)
+        hidden_model = None
+        if road.hidden is not None:
+            from aidm.agent.hidden import HiddenModel
+
+            if not road.occluders:
+                raise InputError("road.hidden", "a hidden road user needs at least one occluder (road.occluders)")
+            hidden_model = HiddenModel(occluders=tuple(road.occluders), prior=road.hidden)
         if (pre is not None and pre.params == params and pre.road == r and pre.norms == norms and pre.dt == self.dt
-                and pre.n_others == n_slots):
+                and pre.n_others == n_slots and getattr(pre, "hidden", None) == hidden_model):
             driver = pre
         elif (self._driver is not None and self._driver.params == params and self._driver.road == r
-              and self._driver.norms == norms and self._driver.n_others == n_slots):
+              and self._driver.norms == norms and self._driver.n_others == n_slots
+              and getattr(self._driver, "hidden", None) == hidden_model):
             driver = self._driver
         else:
-            driver = Driver(params, r, norms, self.dt, n_others=n_slots)
+            driver = Driver(params, r, norms, self.dt, n_others=n_slots, hidden=hidden_model)
         self._params, self._road, self._driver = params, road, driver
         seq = np.random.SeedSequence(seed)
         self._rng = np.random.default_rng(seq.spawn(1)[0])
@@ -717,7 +736,7 @@ class HumanDriver:
         else:
             self._retarget_slots.add(int(slot))
 
-    def act(self, ego: VehicleState, other: "VehicleState | Sequence[VehicleState | None]") -> Action:
+    def act(self, ego: VehicleState, other: "VehicleState | Sequence[VehicleState | None]", hidden: "VehicleState | None" = None) -> Action:
         """The driver's action for the next ``dt`` from the true states now.
 
         Args:
@@ -727,6 +746,8 @@ class HumanDriver:
             vehicles, one per slot as at ``reset`` (``None`` or a shorter list: empty slots).
             A vehicle in a slot that was empty has its belief built from this first look; a
             different vehicle in an occupied slot needs ``attend(slot=...)``.
+          hidden: with ``road.hidden``, the true state of the road user that may be hidden (None:
+            nobody there); the driver observes it only while it is in sight of its eye.
 
         Returns:
           ``Action(accel [m/s^2], steer_rate [rad/s])``; apply it over [t, t + dt].
@@ -755,8 +776,12 @@ class HumanDriver:
             gone = np.isin(np.arange(n_slots), sorted(self._retarget_slots))
             state = state._replace(active=jnp.asarray(np.asarray(state.active) & ~gone))
             self._retarget_slots.clear()
+        obs_hidden = self._hidden_observation(ego5, hidden) if getattr(driver, "hidden", None) is not None else None
         t0 = time.perf_counter()
-        action, self._state, info = driver.step(state, obs, _fold_in()(self._key, k))
+        if obs_hidden is None:
+            action, self._state, info = driver.step(state, obs, _fold_in()(self._key, k))
+        else:
+            action, self._state, info = driver.step(state, obs, _fold_in()(self._key, k), hidden_observation=obs_hidden)
         wall = time.perf_counter() - t0
         out = Action(float(action[0]), float(action[1]))
         if not (math.isfinite(out.accel) and math.isfinite(out.steer_rate)):
@@ -772,6 +797,22 @@ class HumanDriver:
         )
         self._k = k + 1
         return out
+
+    def _hidden_observation(self, ego5: np.ndarray, hidden: "VehicleState | None") -> np.ndarray:
+        """(7,) what the driver sees of the possibly hidden road user: its state plus the
+        world's observation noise while it is in sight of the driver's eye, else NaN (nothing:
+        an occluded or absent road user's observation carries no information about it)."""
+        from aidm.world.visibility import eye_point, visible
+
+        noise = self._rng.standard_normal(7) * self._noise_sd[5:12]  # drawn every step: the stream does not depend on sight
+        if hidden is None:
+            return np.full(7, np.nan)
+        self._checked_state("hidden", hidden)
+        o7 = hidden.other_array()
+        prior = self._road.hidden
+        ex, ey = eye_point(ego5[0], ego5[1], ego5[2], prior.eye_forward, prior.eye_left)
+        boxes = np.array([o.as_array() for o in self._road.occluders]).reshape(-1, 4)
+        return o7 + noise if bool(visible(ex, ey, o7[0], o7[1], boxes)) else np.full(7, np.nan)
 
     def copy(self) -> "HumanDriver":
         """An independent driver in the same state (its random generator copied; the compiled

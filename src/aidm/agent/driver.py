@@ -28,6 +28,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from aidm.agent import accumulator
+from aidm.agent import hidden as hid
 from aidm.agent import layout as L
 from aidm.agent.belief import initial_particles, make_update
 from aidm.agent.bundle import numeric, static_key
@@ -42,6 +43,7 @@ from aidm.agent.prediction import make_predict, make_transition
 from aidm.agent.preferences import COMPONENTS, ego_rollout, make_pragmatic, shared_terms
 from aidm.fastmath import REFERENCE_PATHS
 from aidm.world.norms import split_norms
+from aidm.world.vehicle import bicycle_step
 
 
 class DriverState(NamedTuple):
@@ -56,6 +58,8 @@ class DriverState(NamedTuple):
     desired_speed: jnp.ndarray  # () mu_v [m/s]
     prev_action: jnp.ndarray  # (2,) action applied over the last step
     active: jnp.ndarray  # (K,) bool, the slots that held a vehicle at the last step
+    hidden: jnp.ndarray | None = None  # (N, 12) belief particles of a possibly hidden road user (aidm.agent.hidden)
+    presence: jnp.ndarray | None = None  # (N,) their presence flags (1 present, 0 absent)
 
 
 class StepInfo(NamedTuple):
@@ -77,6 +81,7 @@ class StepInfo(NamedTuple):
     predicted_xy_all: np.ndarray | None = None  # (K, H, N, 2)
     particles_all: np.ndarray | None = None  # (K, N, 12)
     active: np.ndarray | None = None  # (K,) bool, the slots that held a vehicle this step
+    hidden_presence: float | None = None  # share of the hidden road user's particles marked present (aidm.agent.hidden)
 
 
 _CACHE: dict = {}
@@ -86,13 +91,15 @@ def _n_elite(params: DriverParams) -> int:
     return max(1, int(round(params.planner.elite_fraction * params.planner.n_policies)))
 
 
-def _compiled(params: DriverParams, road, slot_norms: tuple, dt: float):
+def _compiled(params: DriverParams, road, slot_norms: tuple, dt: float, hidden=None):
     """Compiled step functions, cached per static configuration (floats are traced arguments,
     so runs that differ only in float parameters share one compilation). ``slot_norms``: one
-    norm tuple per other-vehicle slot."""
+    norm tuple per other-vehicle slot; ``hidden``: an ``aidm.agent.hidden.HiddenModel`` or None."""
     key = (static_key(params, exclude=accumulator.HOST_SIDE_SECTIONS), _n_elite(params), road, slot_norms, dt)
+    if hidden is not None:  # the key of a driver without one stays what it was
+        key = key + (hidden,)
     if key not in _CACHE:
-        _CACHE[key] = _build(params, road, slot_norms, dt)
+        _CACHE[key] = _build(params, road, slot_norms, dt, hidden)
     return _CACHE[key]
 
 
@@ -109,6 +116,8 @@ def slot_norms_of(norms, n_others: int) -> tuple:
     return (norms,) * n_others
 
 
+HIDDEN_KEY = 2_000_003
+"""fold_in index of the keys of the hidden road user's belief update and prediction."""
 PLACEHOLDER_BEHIND = 1000.0
 """m: an empty slot's observation row is replaced by a vehicle this far behind the ego."""
 ENTER_KEY = 1_000_003
@@ -153,7 +162,7 @@ def model_parts(params: DriverParams, road, norms, dt: float) -> ModelParts:
     )
 
 
-def _build(params: DriverParams, road, slot_norms: tuple, dt: float):
+def _build(params: DriverParams, road, slot_norms: tuple, dt: float, hidden=None):
     """The compiled stages for K = len(slot_norms) other-vehicle slots. Per-slot work is a
     Python loop over the slots (K is small and static, and each slot may expect other norms,
     so its tournament is another function); with K = 1 the traced program is the one-vehicle
@@ -170,11 +179,21 @@ def _build(params: DriverParams, road, slot_norms: tuple, dt: float):
     before = params.preferences.horizon_states == "before-action"
     ext_sampling = pl.extension_sampling
 
-    def efe(num, ctx, comps):
-        """EFE (M,) and the 8 components (M, 8) from the 7 pragmatic sums (M, 7)."""
-        ep = num.planner.epistemic_weight * ctx["epistemic"]
+    def efe(num, ctx, comps, ep_policy=None):
+        """EFE (M,) and the 8 components (M, 8) from the 7 pragmatic sums (M, 7); ``ep_policy``
+        (M,): the policy-dependent epistemic value of a hidden road user (None without one)."""
+        ep = ctx["epistemic"] if ep_policy is None else ctx["epistemic"] + ep_policy
+        ep = num.planner.epistemic_weight * ep
         g = -comps.sum(axis=-1) - ep
-        return g, jnp.concatenate([comps, jnp.broadcast_to(ep, comps.shape[:1] + (1,))], axis=-1)
+        return g, jnp.concatenate([comps, jnp.broadcast_to(ep, comps.shape[:1])[:, None]], axis=-1)
+
+    def hidden_ep(num, ctx, ego_states, steps):
+        """(M,) the hidden road user's epistemic value of roll-outs ego_states (M, T, 5) at the
+        prediction steps ``steps`` (a slice of 0..H-1); None without a hidden road user."""
+        if hidden is None:
+            return None
+        h = ctx["hidden"]
+        return hid.epistemic(hidden, h["pred"][steps], h["presence"], h["z"][steps], planning_sds(num)[L.OV], ego_states)
 
     def init_sd(num, steps):
         return jnp.broadcast_to(jnp.stack([num.planner.a_sd_init, num.planner.w_sd_init]), (steps, 2))
@@ -191,6 +210,16 @@ def _build(params: DriverParams, road, slot_norms: tuple, dt: float):
     # than linearly with module size (one fused module took ~4x the sum of its parts), and the
     # extra dispatches cost microseconds against a step of tens of milliseconds.
     @jax.jit
+    def believe_hidden(num, st, obs_hidden, key):
+        """The hidden road user's belief update (``aidm.agent.hidden.update``); kept at t = 0."""
+        vp = num.vehicle
+        ego_next, _ = bicycle_step(st.hidden[:, L.EGO], st.prev_action, dt, vp.lf, vp.lr, vp.a_max, vp.w_max, vp.delta_max,
+                                   vp.v_max)
+        parts_h, pres = hid.update(hidden, st.hidden, st.presence, obs_hidden, ego_next, key, dt,
+                                   lambda o, k: initial_particles(num, o, k, n))
+        return jnp.where(st.t == 0, st.hidden, parts_h), jnp.where(st.t == 0, st.presence, pres)
+
+    @jax.jit
     def believe(num, st, obs, key, fresh=None):
         """Every slot's belief update; ``fresh`` (K,) bool: slots whose belief was just built
         from this observation (a vehicle that entered a padded slot), left as they are."""
@@ -204,7 +233,7 @@ def _build(params: DriverParams, road, slot_norms: tuple, dt: float):
         return stacked(out), stacked(ess)
 
     @jax.jit
-    def foresee(num, st, particles, key, active=None):
+    def foresee(num, st, particles, key, active=None, hidden_belief=None):
         k_pred, k_ov, k_ego = jax.random.split(key, 3)
         ego0 = slot_of(particles, 0)[:, L.EGO].mean(axis=0)  # the ego part is the same in every slot
         sd = planning_sds(num)
@@ -222,6 +251,19 @@ def _build(params: DriverParams, road, slot_norms: tuple, dt: float):
                "shared": tuple(shared_terms(o, ego_noise) for o in ov_obs)}
         if active is not None:
             ctx["active"] = active
+        if hidden is not None:
+            # the hidden road user: one more conflict slot, and its policy-dependent epistemic
+            # inputs (its own keys, folded from this stage's: the other slots' draws unchanged)
+            parts_h, pres = hidden_belief
+            k_hp, k_hz = jax.random.split(jax.random.fold_in(key, HIDDEN_KEY))
+            pred_h = hid.predict(hidden, parts_h[:, L.OV], k_hp, horizon, dt)
+            scored_h = jnp.concatenate([parts_h[None, :, L.OV], pred_h[:-1]], axis=0) if before else pred_h
+            z = jax.random.normal(k_hz, pred_h.shape)
+            obs_h = hid.planning_observation(scored_h, pres, z * sd[L.OV], ego0[0])
+            ctx["ov_obs"] = ov_obs + (obs_h,)
+            ctx["shared"] = ctx["shared"] + (shared_terms(obs_h, ego_noise),)
+            ctx["active"] = jnp.concatenate([jnp.ones(n_slots, bool) if active is None else active, jnp.ones(1, bool)])
+            ctx["hidden"] = {"pred": pred_h, "presence": pres, "z": z}
         summary = {"belief_mean": particles.mean(axis=-2), "belief_sd": particles.std(axis=-2),
                    "predicted_ov_xy": stacked([p[..., :2] for p in ov_pred])}
         return ctx, summary
@@ -234,6 +276,8 @@ def _build(params: DriverParams, road, slot_norms: tuple, dt: float):
         prefix = st.policy[1:]
         _, (a_end, count_end) = project(num, pedals_on, hold, prefix[:, 0], st.applied_accel, st.neutral_count)
         prefix_out = pragmatic.prefix(num, ctx, prefix)
+        # the hidden road user's epistemic value of the shared prefix (steps 0 .. H-2), once
+        ep_prefix = hidden_ep(num, ctx, ego_rollout(num, dt, ctx["ego0"], prefix[None]), slice(0, horizon - 1))
 
         prev_last = st.policy[-1:]  # (1, 2) the previous plan's last action
 
@@ -243,9 +287,14 @@ def _build(params: DriverParams, road, slot_norms: tuple, dt: float):
             dec = jnp.stack([a, w], axis=-1)
             if REFERENCE_PATHS:  # score the whole policies (what the prefix shortcut equals)
                 full = jnp.concatenate([jnp.broadcast_to(prefix, (dec.shape[0],) + prefix.shape), dec], axis=1)
-                g, comps = efe(num, ctx, pragmatic(num, ctx, full))
+                ep_h = hidden_ep(num, ctx, ego_rollout(num, dt, ctx["ego0"], full), slice(0, horizon))
+                g, comps = efe(num, ctx, pragmatic(num, ctx, full), ep_h)
             else:
-                g, comps = efe(num, ctx, pragmatic.last_step(num, ctx, prefix_out, dec[:, 0, :]))
+                ep_h = None
+                if hidden is not None:
+                    ego_last = ego_rollout(num, dt, prefix_out[2], dec)  # (M, 1, 5) after the last action
+                    ep_h = ep_prefix + hidden_ep(num, ctx, ego_last, slice(horizon - 1, horizon))
+                g, comps = efe(num, ctx, pragmatic.last_step(num, ctx, prefix_out, dec[:, 0, :]), ep_h)
             return g, comps, dec
 
         mean0 = prev_last if ext_sampling == "around-previous" else jnp.zeros((1, 2))
@@ -253,12 +302,17 @@ def _build(params: DriverParams, road, slot_norms: tuple, dt: float):
         pol = jnp.concatenate([prefix, last], axis=0)
         return pol, comp, ego_rollout(num, dt, ctx["ego0"], pol[None])[0]
 
-    def prepare(num, st, obs, key, active=None, fresh=None):
+    def prepare(num, st, obs, key, active=None, fresh=None, obs_hidden=None):
         k_upd, k_pred, k_ext = jax.random.split(key, 3)
         particles, ess = believe(num, st, obs, k_upd, fresh)
-        ctx, summary = foresee(num, st, particles, k_pred, active)
+        hidden_belief = None
+        if hidden is not None:
+            hidden_belief = believe_hidden(num, st, obs_hidden, jax.random.fold_in(k_upd, HIDDEN_KEY))
+        ctx, summary = foresee(num, st, particles, k_pred, active, hidden_belief)
         pol, comp, planned = extend(num, st, ctx, k_ext)
         summary = {**summary, "planned_ego": planned, "ess": ess}
+        if hidden is not None:
+            summary["hidden"] = hidden_belief
         return particles, ctx, pol, comp, summary
 
     @jax.jit
@@ -266,7 +320,8 @@ def _build(params: DriverParams, road, slot_norms: tuple, dt: float):
         def evaluate(raw):
             a, _ = project(num, pedals_on, hold, raw[..., 0], st.applied_accel, st.neutral_count)
             dec = jnp.stack([a, raw[..., 1]], axis=-1)
-            g, comps = efe(num, ctx, pragmatic(num, ctx, dec))
+            ep_h = hidden_ep(num, ctx, ego_rollout(num, dt, ctx["ego0"], dec), slice(0, horizon)) if hidden is not None else None
+            g, comps = efe(num, ctx, pragmatic(num, ctx, dec), ep_h)
             return g, comps, dec
 
         pol, _, comp = cem_replan(num, key, evaluate, jnp.zeros((horizon, 2)), init_sd(num, horizon))
@@ -275,6 +330,9 @@ def _build(params: DriverParams, road, slot_norms: tuple, dt: float):
     @jax.jit
     def initial(num, obs, key):
         return initial_particles(num, obs, key, n)
+
+    if hidden is not None:
+        prepare.initial_hidden = jax.jit(lambda obs, key: hid.initial(hidden, obs[L.EGO], key, n))
 
     @jax.jit
     def next_count(num, a_prev, count, a):
@@ -294,7 +352,7 @@ class Driver:
     that first look. The driver still sees only observations.
     """
 
-    def __init__(self, params: DriverParams, road, norms, dt: float = 0.2, n_others: int = 1):
+    def __init__(self, params: DriverParams, road, norms, dt: float = 0.2, n_others: int = 1, hidden=None):
         self.params = params
         self.road = road
         self.n_others = n_others
@@ -302,7 +360,8 @@ class Driver:
         self.norms = tuple(norms)
         self.dt = float(dt)
         self.num = numeric(params)
-        self._prepare, self._replan, self._initial, self._next_count = _compiled(params, road, self.slot_norms, self.dt)
+        self.hidden = hidden  # aidm.agent.hidden.HiddenModel or None
+        self._prepare, self._replan, self._initial, self._next_count = _compiled(params, road, self.slot_norms, self.dt, hidden)
         self._rate_log10 = params.accumulator.log10_rate
         self.components = COMPONENTS
 
@@ -343,9 +402,31 @@ class Driver:
             desired_speed=jnp.asarray(float(obs[..., L.EGO_V].reshape(-1)[0]) + p.preferences.speed_offset),
             prev_action=jnp.zeros(2),
             active=jnp.asarray(active),
+            **self._hidden_init(obs, key),
         )
 
-    def step(self, state: DriverState, observation, key):
+    def _hidden_init(self, obs, key) -> dict:
+        """The hidden road user's first belief (its prior: nothing of it is seen at t = 0)."""
+        if self.hidden is None:
+            return {}
+        row = obs if self.n_others == 1 else obs[0]
+        parts, presence = self._prepare.initial_hidden(row, jax.random.fold_in(key, HIDDEN_KEY))
+        return {"hidden": parts, "presence": presence}
+
+    def _hidden_observation(self, observation, hidden_observation):
+        """(12,) the hidden road user's observation: the ego part of ``observation`` and its
+        7 values, or NaN where it is not seen (``hidden_observation`` None or NaN)."""
+        obs = np.asarray(observation, dtype=np.float64)
+        row = obs if self.n_others == 1 else obs[0]
+        ov = np.full(7, np.nan) if hidden_observation is None else np.asarray(hidden_observation, dtype=np.float64)
+        if ov.shape != (7,):
+            raise ValueError(f"hidden_observation must have shape (7,), got {ov.shape}")
+        return jnp.asarray(np.concatenate([row[L.EGO], ov]))
+
+    def step(self, state: DriverState, observation, key, hidden_observation=None):
+        """``hidden_observation``: (7,) the hidden road user's observed state, or None / NaN
+        where it is not seen (only with ``hidden``)."""
+        obs_hidden = None if self.hidden is None else self._hidden_observation(observation, hidden_observation)
         obs, active_np = self._observation(observation)
         active = fresh = None
         if self.n_others > 1:
@@ -358,7 +439,7 @@ class Driver:
                 state = state._replace(particles=parts)
             active, fresh = jnp.asarray(active_np), jnp.asarray(fresh_np)
         k_prep, k_replan = jax.random.split(key)
-        particles, ctx, pol, comp_ref, summary = self._prepare(self.num, state, obs, k_prep, active, fresh)
+        particles, ctx, pol, comp_ref, summary = self._prepare(self.num, state, obs, k_prep, active, fresh, obs_hidden)
         comp_ref = np.asarray(comp_ref)
         eps = accumulator.surprise(comp_ref)
         acc = self.params.accumulator
@@ -381,6 +462,8 @@ class Driver:
             desired_speed=state.desired_speed,
             prev_action=action,
             active=state.active if active is None else active,
+            hidden=summary["hidden"][0] if self.hidden is not None else None,
+            presence=summary["hidden"][1] if self.hidden is not None else None,
         )
         bm, bs = np.asarray(summary["belief_mean"]), np.asarray(summary["belief_sd"])
         pred, parts = np.asarray(summary["predicted_ov_xy"]), np.asarray(particles)
@@ -404,5 +487,6 @@ class Driver:
             predicted_xy_all=every(pred),
             particles_all=every(parts),
             active=active_np,
+            hidden_presence=float(np.mean(np.asarray(summary["hidden"][1]))) if self.hidden is not None else None,
         )
         return np.asarray(action), new_state, info

@@ -11,6 +11,12 @@ p(o_j | s_k) is the same for every k and cancels against its entropy up to the p
 independent noise draw; the estimator therefore does not depend on the policy. It is computed
 once per time step (an N x N matrix per step for the OV channels) and added to every policy's
 EFE; ``estimator_full`` is the direct 12-channel form used to test that reduction.
+
+With an occluder (issue 25, ``aidm.agent.hidden``) the observation noise of a possibly hidden
+road user depends on the state: on whether the ego's *rolled-out* eye point sees the
+particle's position. ``estimator_varying`` is the same estimator with a per-step,
+per-particle sd (H, N, D); it is then evaluated per policy, and it equals ``estimator_full``
+when the sd is the same for every particle (tested).
 """
 
 from __future__ import annotations
@@ -42,6 +48,48 @@ def estimator_full(states, obs, sd):
     log_p = _log_gauss(diff, sd)
     mixture = logsumexp(log_p, axis=2) - jnp.log(n)
     return -mixture.mean(axis=1) - _entropy(sd)
+
+
+def estimator_varying(states, obs, sd):
+    """Per-step estimator with state-dependent observation noise.
+
+    Args:
+      states: (..., H, N, D) predicted particle means of the observation; obs: (..., H, N, D)
+        one observation per particle (o_j drawn from p(o | s_j), i.e. with sd[..., j, :]);
+        sd: (..., H, N, D) the observation sd of each particle and step.
+    Returns: (..., H) information gain [nats] per step,
+      -1/N sum_j ln(1/N sum_k N(o_j; s_k, sd_k^2)) - 1/N sum_k H[N(s_k, sd_k^2)].
+    """
+    n = states.shape[-2]
+    diff = obs[..., :, None, :] - states[..., None, :, :]  # (..., H, N_obs, N_state, D)
+    sd_k = sd[..., None, :, :]
+    log_p = (-0.5 * jnp.sum((diff / sd_k) ** 2, axis=-1) - jnp.sum(jnp.log(sd_k), axis=-1)
+             - 0.5 * diff.shape[-1] * jnp.log(2 * jnp.pi))
+    mixture = logsumexp(log_p, axis=-1) - jnp.log(n)  # (..., H, N_obs)
+    entropy = 0.5 * jnp.sum(jnp.log(2 * jnp.pi * jnp.e * sd**2), axis=-1)  # (..., H, N)
+    return -mixture.mean(axis=-1) - entropy.mean(axis=-1)
+
+
+def estimator_scaled(states, obs, sd, factor):
+    """``estimator_varying(states, obs, sd * factor[..., None])`` for a per-particle scalar
+    factor on a common sd, without the (..., N, N, D) difference tensor: the squared
+    distances of the sd-scaled, per-step-centred points come from one matrix product.
+
+    states, obs: (..., H, N, D); sd: (D,); factor: (..., H, N) > 0. Returns (..., H).
+    """
+    n, d = states.shape[-2], states.shape[-1]
+    v = states / sd
+    u = obs / sd
+    c = v.mean(axis=-2, keepdims=True)  # centring keeps the expanded squares well conditioned
+    u, v = u - c, v - c
+    d2 = (jnp.sum(u * u, axis=-1)[..., :, None] + jnp.sum(v * v, axis=-1)[..., None, :]
+          - 2.0 * jnp.einsum("...jd,...kd->...jk", u, v))
+    d2 = jnp.maximum(d2, 0.0)
+    log_f = jnp.log(factor)  # (..., H, N)
+    log_p = -0.5 * d2 / (factor**2)[..., None, :] - d * log_f[..., None, :] - jnp.sum(jnp.log(sd)) - 0.5 * d * jnp.log(2 * jnp.pi)
+    mixture = logsumexp(log_p, axis=-1) - jnp.log(n)
+    entropy = _entropy(sd) + d * log_f
+    return -mixture.mean(axis=-1) - entropy.mean(axis=-1)
 
 
 def epistemic_per_step(ov_states, ov_obs, ov_sd, ego_noise, ego_sd, active=None):

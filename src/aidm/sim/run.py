@@ -62,7 +62,10 @@ class ClosedLoop:
 
     def reset(self, seed: int | None = None) -> WorldState:
         start = World(self.scenario).reset()
-        self.driver.reset(self.road, VehicleState.from_array(start.ego), self._others(start), seed=seed)
+        if self.scenario.hidden is None:
+            self.driver.reset(self.road, VehicleState.from_array(start.ego), self._others(start), seed=seed)
+        else:
+            self.driver.reset(self.road, VehicleState.from_array(start.ego), self._others(start), seed=seed, hidden=self._hidden(start))
         self.seed = self.driver.seed if seed is None else seed
         self.world = World(self.scenario, self.driver.params.vehicle)
         self.state = start
@@ -74,7 +77,10 @@ class ClosedLoop:
         if self.state is None:
             raise RuntimeError("ClosedLoop.step() before reset()")
         state, world, rec = self.state, self.world, self._rec
-        action = self.driver.act(VehicleState.from_array(state.ego), self._others(state))
+        if self.scenario.hidden is None:
+            action = self.driver.act(VehicleState.from_array(state.ego), self._others(state))
+        else:
+            action = self.driver.act(VehicleState.from_array(state.ego), self._others(state), hidden=self._hidden(state))
         ex = self.driver.explain()
         info = ex.info
         self.timing["replan" if info.replanned else "extend"].append(ex.wall_s)
@@ -103,7 +109,14 @@ class ClosedLoop:
         one-vehicle driver) or the list of every other vehicle (``Scenario.others``)."""
         if state.others is None:
             return VehicleState.from_array(state.other)
-        return [VehicleState.from_array(o) for o in state.others]
+        hidden = self.scenario.hidden
+        skip = None if hidden is None else hidden.index  # the hidden road user is no slot (aidm.agent.hidden)
+        return [VehicleState.from_array(o) for k, o in enumerate(state.others) if k != skip]
+
+    def _hidden(self, state: WorldState):
+        """The true state of the road user that may be hidden (``Scenario.hidden``), None if nobody is there."""
+        index = self.scenario.hidden.index
+        return None if index is None else VehicleState.from_array(state.others[index])
 
     def trace(self, particles: bool = True) -> Trace:
         """The steps so far; ``particles=False`` leaves out the per-step predicted particles,

@@ -33,6 +33,21 @@ def boxes_overlap(a: np.ndarray, b: np.ndarray, length: float, width: float) -> 
     return True
 
 
+def bodies_overlap(a: np.ndarray, a_size: tuple[float, float], b: np.ndarray, b_size: tuple[float, float]) -> bool:
+    """``boxes_overlap`` for two bodies of different sizes (length, width) [m] each (a
+    pedestrian against a car, issue 25)."""
+    ca = box_corners(a[0], a[1], a[2], *a_size)
+    cb = box_corners(b[0], b[1], b[2], *b_size)
+    for corners in (ca, cb):
+        for i in range(2):
+            edge = corners[i + 1] - corners[i]
+            axis = np.array([-edge[1], edge[0]])
+            pa, pb = ca @ axis, cb @ axis
+            if pa.max() < pb.min() or pb.max() < pa.min():
+                return False
+    return True
+
+
 def _point_segment_distance(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Distances (P,) of points p (P, 2) to the segment a-b."""
     ab = b - a

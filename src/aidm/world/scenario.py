@@ -24,6 +24,7 @@ from aidm._model import StrictModel, param
 from aidm.world.norms import LaneNorm, Norm
 from aidm.world.road import StraightRoad
 from aidm.world.scripts import BrakingScript, Script
+from aidm.world.visibility import HiddenPrior, Occluder
 
 
 class VehicleInit(StrictModel):
@@ -58,6 +59,15 @@ MAX_STEPS = 3000
 paper's 12-s runs and an hour or more of compute; a larger number is a typo, not a study."""
 
 
+class HiddenUser(StrictModel):
+    """A road user that may be hidden behind the occluders (issue 25, ``aidm.agent.hidden``):
+    the driver's expectation of it (``prior``) and, in the world, which entry of
+    ``Scenario.others`` it is (``index``; None: nobody is there, e.g. the ``absent`` variant)."""
+
+    prior: HiddenPrior = Field(description="what the driver expects of it (aidm.world.visibility.HiddenPrior)")
+    index: int | None = Field(None, description="the entry of others that is the hidden road user (None: nobody there)")
+
+
 class Scenario(StrictModel):
     """A complete conflict: everything the world needs and what the driver may know."""
 
@@ -75,6 +85,33 @@ class Scenario(StrictModel):
     condition: dict[str, float] = Field(default_factory=dict)
     others: tuple[OtherVehicle, ...] | None = Field(
         None, description="several other vehicles (each: start, script, norms), instead of other / other_script / other_norms")
+    occluders: tuple[Occluder, ...] = Field((), description="static sight-blocking rectangles (aidm.world.visibility); none: full visibility")
+    hidden: HiddenUser | None = Field(None, description="a road user that may be hidden behind the occluders (issue 25)")
+
+    @model_validator(mode="after")
+    def _check_occluders(self) -> "Scenario":
+        """Occluders inside the road's extent and clear of the ego's start; a hidden road user
+        needs an occluder and the ``others`` form, and its index must name an entry."""
+        from aidm.world.collision import bodies_overlap
+
+        road = self.road
+        ego = np.array([self.ego.x, self.ego.y, self.ego.theta])
+        for i, o in enumerate(self.occluders):
+            corners = np.array([[o.x_min, o.y_min], [o.x_max, o.y_min], [o.x_max, o.y_max], [o.x_min, o.y_max]])
+            if not bool(np.all(road.on_paved(corners[:, 0], corners[:, 1]))):
+                raise ValueError(f"occluders[{i}]: ({o.x_min:g}..{o.x_max:g}, {o.y_min:g}..{o.y_max:g}) m lies outside the road's "
+                                 f"extent (road strip y in [{road.edge_right_y:g}, {road.edge_left_y:g}] m and its paved regions)")
+            centre = np.array([(o.x_min + o.x_max) / 2, (o.y_min + o.y_max) / 2, 0.0])
+            if bodies_overlap(ego, (_START_LENGTH, _START_WIDTH), centre, (o.x_max - o.x_min, o.y_max - o.y_min)):
+                raise ValueError(f"occluders[{i}]: overlaps the ego's start at ({self.ego.x:g}, {self.ego.y:g}) m")
+        if self.hidden is not None:
+            if not self.occluders:
+                raise ValueError("hidden: needs at least one occluder (nothing can be hidden without one)")
+            if self.hidden.index is not None and (self.others is None or not 0 < self.hidden.index < len(self.others)):
+                have = 0 if self.others is None else len(self.others)
+                raise ValueError(f"hidden.index: {self.hidden.index} names no entry 1..{have - 1} of others "
+                                 "(entry 0 is the driver's visible slot)")
+        return self
 
     @property
     def other_vehicles(self) -> tuple[OtherVehicle, ...]:

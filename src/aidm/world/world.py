@@ -126,10 +126,19 @@ class World:
         return boxes_overlap(state.ego, state.other, vp.length, vp.width)
 
     def collided_with(self, state: WorldState) -> list[int]:
-        """Indices of the other vehicles whose boxes overlap the ego's at ``state``."""
+        """Indices of the other vehicles whose boxes overlap the ego's at ``state`` (a hidden
+        road user, ``Scenario.hidden``, with its own body size)."""
         vp = self.vehicle
         others = getattr(state, "others", None)
         others = state.other[None] if others is None else others
+        hidden = getattr(self.scenario, "hidden", None)
+        if hidden is not None and hidden.index is not None:
+            from aidm.world.collision import bodies_overlap
+
+            body = (hidden.prior.body_length, hidden.prior.body_width)
+            return [k for k, o in enumerate(others)
+                    if (bodies_overlap(state.ego, (vp.length, vp.width), o, body) if k == hidden.index
+                        else boxes_overlap(state.ego, o, vp.length, vp.width))]
         return [k for k, o in enumerate(others) if boxes_overlap(state.ego, o, vp.length, vp.width)]
 
     def departed(self, state: WorldState) -> bool:
