@@ -64,6 +64,7 @@ from aidm.scenario_kinds.registry import (
 
 # the built-in kinds, registered on import in this order
 from aidm.scenario_kinds import front_to_rear, lateral_incursion, intersection, benign, blocked_escape, cut_in_with_lead, custom  # noqa: E402,I001
+from aidm.scenario_kinds import occluded_crossing  # noqa: E402,I001  (issue 25; after custom: it matches by prefix)
 
 # the fit metrics over every registered kind (after the built-ins are registered)
 from aidm.scenario_kinds.fit_metrics import METRICS, PAPER_FULL_MODEL, all_metrics  # noqa: E402
