@@ -83,7 +83,8 @@ def test_generated_schema_is_todays_column_by_column():
 
 
 def test_registry_tables_of_the_builtin_kinds():
-    assert K.names() == ("front-to-rear", "lateral-incursion", "intersection", "benign", "blocked-escape", "cut-in-with-lead", "custom")
+    assert K.names() == ("front-to-rear", "lateral-incursion", "intersection", "benign", "blocked-escape", "cut-in-with-lead", "custom",
+                         "occluded-crossing")
     assert summaries.SCENARIO_KINDS == K.names()
     assert dict(K.METRICS) == METRICS_BEFORE and list(K.METRICS) == list(METRICS_BEFORE)
     assert dict(K.PAPER_FULL_MODEL) == {"I_rt": (0.02, 0.01), "I_decel": (0.50, 0.06), "W_lateral": (0.46, None),

@@ -75,7 +75,7 @@ def step_out_time(ego_speed: float = EGO_SPEED) -> float:
 
 
 STEP_OUT_TIME = round(step_out_time(), 1)
-"""s: 3.4 (``step_out_time()`` = 3.44 s, on the 0.2-s grid)."""
+"""s: 6.4 (``step_out_time()`` = 6.41 s, on the 0.2-s grid)."""
 
 
 def occluded_crossing(variant: str = "present", *, ego_speed: float = EGO_SPEED, presence_prior: float = 0.5,
