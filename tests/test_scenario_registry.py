@@ -90,7 +90,8 @@ def test_registry_tables_of_the_builtin_kinds():
     assert dict(K.PAPER_FULL_MODEL) == {"I_rt": (0.02, 0.01), "I_decel": (0.50, 0.06), "W_lateral": (0.46, None),
                                         "JSD_intersection": (0.02, None), "W_intersection": (0.38, None)}
     assert K.scenario_variants() == {"lateral-incursion": ("steep", "medium", "shallow"), "intersection": ("rs", "rns"),
-                                     "blocked-escape": ("none", "alongside", "approaching")}
+                                     "blocked-escape": ("none", "alongside", "approaching"),
+                                     "occluded-crossing": ("present", "absent")}
     from aidm.world import scenarios_lib
 
     assert K.builders() == scenarios_lib.SCENARIOS  # the world's table of the paper's builders agrees

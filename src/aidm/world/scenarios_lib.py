@@ -329,6 +329,10 @@ SCENARIOS: dict[str, Callable[..., Scenario]] = {
     "blocked-escape": blocked_escape,
 }
 
+from aidm.world.occluded_crossing import occluded_crossing  # noqa: E402  (issue 25: its own module)
+
+SCENARIOS["occluded-crossing"] = occluded_crossing
+
 
 def build(name: str, **kwargs) -> Scenario:
     """Build a scenario by registry name (``SCENARIOS``) with its keyword arguments."""
