@@ -218,3 +218,59 @@ def test_occluder_array_shapes():
     assert occluder_array(()).shape == (0, 4)
     assert occluder_array((bus(),)).shape == (1, 4)
     assert HiddenPrior(region=bus()).presence_prior == 0.5
+
+
+# --- the kind's measurements on a synthetic trace ------------------------------------------
+
+def _trace(variant, v_ego, stop_at=None):
+    from types import SimpleNamespace
+
+    sc = occluded_crossing(variant)
+    t = np.arange(60) * 0.2
+    x = v_ego * t if stop_at is None else np.minimum(v_ego * t, stop_at)
+    v = np.where(np.diff(np.append(x, x[-1] + v_ego * 0.2)) > 1e-9, v_ego, 0.0)
+    ego = np.zeros((60, 5))
+    ego[:, 0], ego[:, 4] = x, v
+    others = [np.tile([86.0, -3.35, 0, 0, 0, 0, 0], (60, 1))]
+    if variant == "present":
+        ped = np.tile([93.0, -3.2, math.pi / 2, 0, 0, 0, 0], (60, 1))
+        walking = t >= 6.4
+        ped[walking, 1] = -3.2 + 1.4 * (t[walking] - 6.4)
+        others.append(ped)
+    others = np.stack(others, axis=1)
+    comps = np.zeros((60, 8))
+    tr = SimpleNamespace(t=t, ego=ego, other=others[:, 0], others=others, action=np.zeros((60, 2)),
+                         replanned=np.zeros(60, bool), components_executed=comps, components_reference=comps,
+                         collided=np.zeros(60, bool), departed=np.zeros(60, bool), meta={"onset_time": 6.4})
+    return tr, sc
+
+
+def test_occluded_crossing_measurements():
+    from aidm.scenario_kinds import occluded_crossing as OC
+
+    tr, sc = _trace("present", 10.0)
+    d = OC.details(tr, sc)
+    assert d["pedestrian_outcome"] == "collision" and d["min_pedestrian_distance"] == 0.0
+    assert d["min_speed_before"] == 10.0 and d["lateral_offset_at_occluder"] == 0.0
+    vis = OC.visibility_times(tr, sc)
+    k = int(np.flatnonzero(vis)[0])
+    assert d["first_visible_time"] == pytest.approx(tr.t[k]) and 80.0 < tr.ego[k, 0] < 96.0  # only near the bus's front end
+    assert d["n_replans"] == 0 and d["epistemic_share"] is None
+    tr, sc = _trace("present", 10.0, stop_at=70.0)
+    d = OC.details(tr, sc)
+    assert d["pedestrian_outcome"] == "stopped" and d["first_visible_time"] is None and d["min_speed_before"] == 0.0
+    tr, sc = _trace("absent", 10.0)
+    assert OC.details(tr, sc)["pedestrian_outcome"] is None
+
+
+def test_epistemic_share_of_a_replan():
+    from types import SimpleNamespace
+
+    from aidm.scenario_kinds.occluded_crossing import epistemic_gains
+
+    ref = np.zeros((3, 8))
+    exe = np.zeros((3, 8))
+    exe[1, 0], exe[1, 7] = 8.0, 2.0  # the chosen plan: 8 nats more pragmatic value, 2 more epistemic
+    share, d_ep, d_prag, n = epistemic_gains(SimpleNamespace(replanned=np.array([False, True, False]),
+                                                             components_executed=exe, components_reference=ref))
+    assert (share, d_ep, d_prag, n) == (pytest.approx(0.2), 2.0, 8.0, 1)
