@@ -9,7 +9,9 @@ the run ``aidm simulate occluded-crossing-<scenario variant> --variant v --seed 
         [--table docs/validation/occluded_crossing.json]
 
 ``run`` writes one JSON per run (the kind's ``details`` plus the ego's t, x, y, v) and skips runs
-already written (resumable). ``report`` prints and writes the statistics: per variant and model
+already written (resumable). ``report`` prints and writes the statistics (``speed_after_sight`` recomputed from the stored
+speeds at the kind's ``RECOVERY_DELAY``; ``never_saw``: runs in which the hidden region never
+came into sight, the ego having stopped short of it): per variant and model
 the mean +- SD of every measurement, the two-sample tests (Welch's t and Mann-Whitney U, two
 sided) of the full model against no-epistemic on the minimum speed before the occluder and on
 the lateral offsets, the collision shares in ``present``, and the figure: speed and lateral
@@ -63,7 +65,19 @@ def run_all(seeds: int, out: Path) -> None:
 
 
 def _load(out: Path) -> list[dict]:
-    return [json.loads(p.read_text()) for p in sorted(out.glob("*.json"))]
+    """The run records, with ``speed_after_sight`` recomputed from the stored speeds at the
+    kind's current ``RECOVERY_DELAY`` and ``final_speed`` / ``never_saw`` added."""
+    from aidm.scenario_kinds.occluded_crossing import RECOVERY_DELAY
+
+    recs = [json.loads(p.read_text()) for p in sorted(out.glob("*.json"))]
+    for r in recs:
+        t, v = np.asarray(r["t"]), np.asarray(r["v"])
+        tv = r["first_visible_time"]
+        later = np.flatnonzero(t >= tv + RECOVERY_DELAY - 1e-9) if tv is not None else np.array([], int)
+        r["speed_after_sight"] = float(v[later[0]]) if later.size else None
+        r["final_speed"] = float(v[-1])
+        r["never_saw"] = tv is None
+    return recs
 
 
 def _mean_sd(values) -> dict:
@@ -87,7 +101,7 @@ def _tests(a, b) -> dict:
             "difference": float(a.mean() - b.mean())}
 
 
-MEASURES = ("min_speed_before", "lateral_offset_at_occluder", "max_lateral_offset_before", "first_visible_time", "speed_at_sight",
+MEASURES = ("final_speed", "min_speed_before", "lateral_offset_at_occluder", "max_lateral_offset_before", "first_visible_time", "speed_at_sight",
             "speed_after_sight", "min_pedestrian_distance", "epistemic_share", "epistemic_gain", "pragmatic_gain", "n_replans")
 
 
@@ -104,6 +118,7 @@ def summarise(recs: list[dict]) -> dict:
         if variant == "present":
             block["pedestrian_outcomes"] = outcomes
             block["collision_share"] = {m: (outcomes[m]["collision"] / len(by[m]) if by[m] else None) for m in MODELS}
+        block["never_saw"] = {m: sum(r["never_saw"] for r in by[m]) for m in MODELS}
         block["identical_runs"] = sum(
             1 for a in by["full"] for b in by["no-epistemic"]
             if a["repetition"] == b["repetition"] and a["x"] == b["x"] and a["y"] == b["y"])

@@ -29,8 +29,9 @@ OUTCOMES = ("leave_road", "collision", "none")
 PEDESTRIAN_OUTCOMES = ("collision", "stopped", "passed")
 STOPPED_SPEED = 0.1
 """m/s: the ego 'stopped' for the pedestrian when slower than this before reaching its crossing line."""
-RECOVERY_DELAY = 3.0
-"""s: ``speed_after_sight`` is read this long after the hidden region first came into sight."""
+RECOVERY_DELAY = 2.0
+"""s: ``speed_after_sight`` is read this long after the hidden region first came into sight (an
+ego near 10 m/s first sees it at about 9.1 s; the 60-step runs end at 11.8 s)."""
 
 FIELDS = (
     Field("min_speed_before", float, "m/s", "minimum ego speed while its centre is short of the occluder's front end"),
@@ -38,7 +39,7 @@ FIELDS = (
     Field("max_lateral_offset_before", float, "m", "largest ego centre y while its centre is short of the occluder's front end"),
     Field("first_visible_time", float, "s", "first time the hidden region's centre is in sight of the driver's eye"),
     Field("speed_at_sight", float, "m/s", "ego speed at first_visible_time"),
-    Field("speed_after_sight", float, "m/s", "ego speed 3 s after first_visible_time (null: the run ended before)"),
+    Field("speed_after_sight", float, "m/s", "ego speed 2 s after first_visible_time (null: the run ended before)"),
     Field("pedestrian_outcome", str, None, "collision / stopped / passed (null: nobody there)"),
     Field("min_pedestrian_distance", float, "m", "smallest distance between the ego's and the pedestrian's bodies"),
     Field("epistemic_share", float, "-", "mean over re-plans of the epistemic term's share of the value gain of the chosen plan over the extended one"),
