@@ -101,6 +101,16 @@ def _tests(a, b) -> dict:
             "difference": float(a.mean() - b.mean())}
 
 
+def _fisher(a, b) -> float | None:
+    """Two-sided Fisher exact test of two lists of flags."""
+    from scipy import stats
+
+    if not a or not b:
+        return None
+    table = [[sum(a), len(a) - sum(a)], [sum(b), len(b) - sum(b)]]
+    return float(stats.fisher_exact(table).pvalue)
+
+
 MEASURES = ("final_speed", "min_speed_before", "lateral_offset_at_occluder", "max_lateral_offset_before", "first_visible_time", "speed_at_sight",
             "speed_after_sight", "min_pedestrian_distance", "epistemic_share", "epistemic_gain", "pragmatic_gain", "n_replans")
 
@@ -117,8 +127,11 @@ def summarise(recs: list[dict]) -> dict:
         outcomes = {m: {o: sum(r["pedestrian_outcome"] == o for r in by[m]) for o in ("collision", "stopped", "passed")} for m in MODELS}
         if variant == "present":
             block["pedestrian_outcomes"] = outcomes
+            block["collision_fisher_p"] = _fisher([r["pedestrian_outcome"] == "collision" for r in by["full"]],
+                                                  [r["pedestrian_outcome"] == "collision" for r in by["no-epistemic"]])
             block["collision_share"] = {m: (outcomes[m]["collision"] / len(by[m]) if by[m] else None) for m in MODELS}
         block["never_saw"] = {m: sum(r["never_saw"] for r in by[m]) for m in MODELS}
+        block["never_saw_fisher_p"] = _fisher([r["never_saw"] for r in by["full"]], [r["never_saw"] for r in by["no-epistemic"]])
         block["identical_runs"] = sum(
             1 for a in by["full"] for b in by["no-epistemic"]
             if a["repetition"] == b["repetition"] and a["x"] == b["x"] and a["y"] == b["y"])
