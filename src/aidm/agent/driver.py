@@ -17,6 +17,12 @@ one shared EFE (docs/model.md §7). Per step (docs/model.md §6.3):
    re-plan (K = 20) and E := 0;
 5. the first action of the resulting (already pedal-projected) plan is returned.
 Steps 1–4 (up to the decision) are one compiled call; the re-plan is a second one.
+
+With ``hidden`` (an ``aidm.agent.hidden.HiddenModel``: static occluders and a road user that may
+be hidden behind them) the driver also keeps that road user's belief (particles with a presence
+flag, ``DriverState.hidden`` / ``presence``), scores it as one more conflict slot, and adds its
+policy-dependent epistemic value to each policy's EFE (docs/model.md §4.12). Without it the
+compiled program is the one it was (no extra inputs, keys or terms).
 """
 
 from __future__ import annotations
