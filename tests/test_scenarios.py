@@ -324,7 +324,8 @@ def test_replay_script_states_and_controls(tmp_path):
 
 
 def test_registry_build():
-    assert set(L.SCENARIOS) == {"front-to-rear", "lateral-incursion", "intersection", "benign", "blocked-escape"}
+    assert set(L.SCENARIOS) == {"front-to-rear", "lateral-incursion", "intersection", "benign", "blocked-escape",
+                                "occluded-crossing"}
     assert L.build("lateral-incursion", variant="steep") == L.lateral_incursion("steep")
     assert L.build("front-to-rear", speed=15.0, gap=1.5) == front_to_rear(15.0, 1.5)
     assert L.build("intersection", variant="rns", speed=16.33).ego.v == 16.33
