@@ -9,6 +9,9 @@
   ``leave_road`` or ``none``, the threshold brake / steer RTs from the onset, the flags);
   ``details`` adds ``FIELDS`` to the run record (not summary columns: the results store's
   schema stays as it is, as for the other multi-road-user kinds).
+- **Report**: ``aidm.viz.occluded_crossing.report_sections``: the ``details`` measured again
+  from the stored traces, mean +- SD per model and scenario variant, pedestrian outcome shares,
+  and the speed / lateral-offset figure against the distance to the occluder.
 """
 
 from __future__ import annotations
@@ -169,5 +172,6 @@ KIND = register(ScenarioKind(
     onset=onset,
     details=details,
     report_title="Occluded crossing (epistemic value where the driver cannot see)",
+    report_sections="aidm.viz.occluded_crossing:report_sections",
     module=__name__,
 ))

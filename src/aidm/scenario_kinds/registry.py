@@ -30,7 +30,9 @@ A declaration holds:
   response times count from), ``details(trace, scenario)`` (extra measurements for
   ``aidm simulate``'s JSON record), ``report_rows()`` (``Descriptive`` rows of the report's
   table), ``figures`` and ``report_sections`` (callables or ``"module:function"`` names,
-  resolved when the report is built, so a kind module never imports the plotting code).
+  resolved when the report is built, so a kind module never imports the plotting code;
+  ``report_sections(default_rows)`` returns ``[(title, html)]``, and is also given
+  ``results_dir=`` where it takes that keyword, to read the stored traces).
 
 ``register`` refuses, with a ``RegistryError`` that names both sides: a second kind of the same
 name; a field whose name is the store's (``RESERVED``) or a description column, or that another

@@ -30,8 +30,11 @@ Contents, in this order (the first screen answers "how well does this reproduce 
   the published value marked and |SNR| > 3 differences highlighted, docs/sensitivity.md);
 - the global sensitivity indices (Morris or Sobol) when ``aidm gsa`` wrote them
   (``aidm.experiments.gsa.report_section``);
-- the front-to-rear conditions of the full model beside the deposit's
-  (``aidm/data/targets/front_to_rear_baseline.csv``);
+- the sections the kinds declare (``ScenarioKind.report_sections``): the front-to-rear
+  conditions of the full model beside the deposit's
+  (``aidm/data/targets/front_to_rear_baseline.csv``); the occluded-crossing measurements per
+  model and scenario variant, measured again from the stored traces, with the speed / lateral
+  offset figure (``aidm.viz.occluded_crossing``);
 - run counts per scenario, variant and parameter set, and every failed run with its error;
 - the package version(s) and the resolved configuration(s) that produced the runs;
 - the provenance of the human data and the definitions used.
@@ -47,6 +50,7 @@ import base64
 import datetime as _dt
 import functools
 import html
+import inspect
 import json
 import math
 import os
@@ -361,7 +365,7 @@ def build_report(results_dir: str | os.PathLike, out: str | os.PathLike, *, n_sa
         parts.append(global_html)
     for kind in K.kinds():  # sections of their own that kinds declare (front-to-rear: its conditions vs the deposit)
         hook = K.resolve(kind.report_sections)
-        for section_title, section_html in (hook(default_rows) if hook is not None else ()):
+        for section_title, section_html in (_call_section(hook, default_rows, results_dir) if hook is not None else ()):
             parts.append(f"<h2>{_e(section_title)}</h2>")
             parts.append(section_html)
     parts.append("<h2>Runs</h2>")
@@ -375,6 +379,16 @@ def build_report(results_dir: str | os.PathLike, out: str | os.PathLike, *, n_sa
     doc = ("<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\">"
            f"<title>{_e(title)}</title><style>{CSS}</style></head><body>{''.join(parts)}</body></html>\n")
     return _write_atomic(out, doc)
+
+
+def _call_section(hook: Callable[..., Any], default_rows: Mapping[str, list[dict]], results_dir: Path):
+    """A kind's ``report_sections`` hook: ``hook(default_rows)``, with ``results_dir=`` too where
+    it takes that keyword (a section that measures the stored traces again)."""
+    try:
+        takes = "results_dir" in inspect.signature(hook).parameters
+    except (TypeError, ValueError):  # pragma: no cover - builtins without a signature
+        takes = False
+    return hook(default_rows, results_dir=results_dir) if takes else hook(default_rows)
 
 
 def _write_atomic(out: Path, text: str) -> Path:
