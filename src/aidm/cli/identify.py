@@ -23,8 +23,30 @@ def _f(x, nd: int = 3) -> str:
     return "—" if x is None else f"{x:.{nd}f}"
 
 
+def _validation_table(ispec, res, reference: str):
+    """The validation stage's table: L_val, its SDs, and the per-target figures."""
+    from rich.table import Table
+
+    table = Table(title=f"aidm identify {ispec.name} (validation, {ispec.seeds} seeds; lateral incursion {2 * ispec.seeds}, "
+                        f"benign {max(4, ispec.seeds // 4)}; {ispec.bootstrap} bootstrap replicates)")
+    for col in ("candidate", "L_val", "SD", f"− {reference}", "paired SD", "re-plan equal", "TVD ≤ 0.25",
+                "lateral full s/m/sh", "lateral x10 s/m/sh", "RS / RNS collision", "RS / RNS brake RT", "benign out",
+                "I_Δ / I_a / W_lat / D_JS_int / W_int"):
+        table.add_column(col, overflow="fold")
+    for r in res:
+        v, c = r.figures["validation"], r.figures["counts"]
+        lat = lambda m: "/".join(_f(v[f"lateral.{m}.{i}"], 2) for i in ("steep", "medium", "shallow"))  # noqa: E731
+        table.add_row(
+            r.name, _f(r.loss["L_val"]), _f(r.sd["L_val"]), _f(r.diff.get("L_val")), _f(r.diff_sd.get("L_val")),
+            f"{c['replan_equal']}/{c['conditions']}", f"{c['tvd_within']}/{c['conditions']}", lat("full"), lat("policies-x10"),
+            f"{_f(v['intersection.rs.collision'], 2)} / {_f(v['intersection.rns.collision'], 2)}",
+            f"{_f(v['intersection.rs.brake_rt'], 2)} / {_f(v['intersection.rns.brake_rt'], 2)}", _f(v["benign.left_band"], 2),
+            " / ".join(_f(v[f"fig6.{k}"], 3) for k in ("I_rt", "I_decel", "W_lateral", "JSD_intersection", "W_intersection")))
+    return table
+
+
 def identify_command(
-    spec: str = typer.Argument(..., help="an identification spec TOML file or a shipped one (stage1, train)"),
+    spec: str = typer.Argument(..., help="an identification spec TOML file or a shipped one (stage1, train, validation)"),
     seeds: Optional[int] = typer.Option(None, help="repetitions per condition (default: the spec's); the same for every candidate"),
     only: Optional[list[str]] = typer.Option(None, "--only", help="score only these candidates (repeatable; base is always scored)"),
     jobs: Optional[int] = typer.Option(None, help="worker processes (default: the CPUs available; 0 = in this process)"),
@@ -71,6 +93,11 @@ def identify_command(
     except KeyboardInterrupt:
         print_error("interrupted", f"every finished run is stored in {results}; run the same command again to resume")
         raise typer.Exit(130)
+    if ispec.stage == "validation":
+        console.print(_validation_table(ispec, res, reference))
+        paths = write_outputs(ispec, res, results)
+        console.print("wrote " + ", ".join(str(p) for p in paths.values()))
+        return
     key = "L_train" if ispec.stage == "train" else "S1"
     table = Table(title=f"aidm identify {ispec.name} ({ispec.stage}, {ispec.seeds} seeds, {ispec.bootstrap} bootstrap replicates)")
     for col in ("candidate", "n", key, "SD", f"− {reference}", "paired SD", "e22 pre/det/post", "e22 re-plan", "e4 pre/det/post",

@@ -5,7 +5,9 @@ An identification spec (TOML)::
 
     name = "stage1"
     stage = "s1"          # "s1": the two deposited per-step runs; "train": s1 + the 14 odd-numbered
-                          # front-to-rear conditions (20 and 10 m/s)
+                          # front-to-rear conditions (20 and 10 m/s); "validation": L_val (the 14
+                          # even-numbered conditions, the lateral incursion, the intersection, the
+                          # benign control and the Fig. 6 statistics; never used to choose)
     seeds = 8             # repetitions 0 .. seeds-1 per condition, the same for every candidate
     bootstrap = 200       # paired bootstrap replicates over the repetition index
 
@@ -27,8 +29,11 @@ How it works:
 - per run: the stage-1 quantities of ``validate.run_increments`` (median lambda-scaled surprise
   before the onset, from detection to the first re-plan, over the 5 steps after it; the first
   re-plan after onset) and, for grid conditions, the first re-plan after onset and the outcome
-  class;
-- the loss terms of the pre-registration (``s1_terms``, ``grid_terms``), each candidate's loss
+  class; for the validation stage also the lateral-incursion and intersection outcomes and brake
+  RTs, the benign control's departure from its speed and lane bands, and the summary rows that
+  the Fig. 6 statistics pool (``aidm.scenario_kinds.all_metrics``);
+- the loss terms of the pre-registration (``s1_terms``, ``grid_terms``, ``validation_terms``),
+  each candidate's loss
   on the original runs, its bootstrap SD, and the bootstrap SD of the paired difference to
   ``base`` (one index draw per replicate, applied to every condition and every candidate);
 - outputs in the results folder: ``identification.json`` (everything, per-term values and
@@ -61,7 +66,7 @@ from aidm.experiments.spec import LoadedSpec, SpecError
 from aidm.experiments.store import Store
 from aidm.io import json_safe
 
-STAGES = ("s1", "train")
+STAGES = ("s1", "train", "validation")
 REPLAN_STEP = 0.2
 """s: one step; a re-plan term of 1 is one step off."""
 MISSING_LOG_RATIO = math.log(10.0)
@@ -73,6 +78,24 @@ PHASES = ("pre", "to_replan", "after_replan")
 TRAIN_SPEEDS = (20.0, 10.0)
 """The odd-numbered conditions of aidm/data/targets (exp 1, 3, ..., 27) are 20 and 10 m/s."""
 VALIDATION_SPEEDS = (25.0, 15.0)
+SHARE_SCALE = 0.10
+"""A share (collision share, benign departures) 0.10 off costs 1 (docs/identification.md, L_val)."""
+RT_SCALE = 0.2
+"""s: an intersection median brake RT 0.2 s off costs 1 (the paper's 'not more than 0.2 s')."""
+MISSING_TERM = 5.0
+"""Cost of a validation term that cannot be computed (no brake RT at all, a Fig. 6 statistic
+not computable): the same 5 as a missing re-plan (appended to Part 1's corrections)."""
+VALIDATION_SECTIONS = ("front-to-rear", "lateral-incursion", "intersection", "benign")
+"""The sweeps of the validation stage: ``aidm validate``'s blocks (all 28 front-to-rear
+conditions, because the Fig. 6 statistics I_Delta and I_a pool them), so its run keys."""
+LATERAL_CASES = (("full", 100), ("policies-x10", 1000))
+INCURSIONS = ("steep", "medium", "shallow")
+INTERSECTION_VARIANTS = ("rs", "rns")
+METRIC_SAMPLES_BOOTSTRAP = 200
+"""Posterior samples / bootstrap resamples of each Fig. 6 statistic inside one replicate of the
+loss's bootstrap (the point estimate on the original runs uses the statistic's own default,
+``aidm.analysis.statistics.N_SAMPLES``): 200 keeps 200 replicates x candidates affordable and
+only adds its own small Monte Carlo noise to the reported SD."""
 MAX_SEEDS = 256
 MAX_BOOTSTRAP = 10000
 
@@ -157,7 +180,11 @@ def load_identify(path: str | Path) -> IdentifySpec:
 
 def blocks_of(stage: str, seeds: int) -> list[dict[str, Any]]:
     """The sweep blocks of a stage: the two per-step conditions, and for ``train`` the 14
-    odd-numbered grid conditions (the ``paper`` spec's front-to-rear block, so its run keys)."""
+    odd-numbered grid conditions (the ``paper`` spec's front-to-rear block, so its run keys); for
+    ``validation`` the blocks of ``aidm validate`` (``VALIDATION_SECTIONS``: the 28 conditions,
+    the lateral incursion at 2 x seeds, the intersection, the benign control at max(4, seeds // 4))."""
+    if stage == "validation":
+        return V.validation_blocks(seeds, VALIDATION_SECTIONS)
     blocks = []
     for _exp, (speed, gap) in sorted(V.EVIDENCE_CONDITIONS.items()):
         blocks.append({"name": "front-to-rear", "scenario": "front-to-rear", "repetitions": seeds, "variants": ["full"],
@@ -182,22 +209,43 @@ def candidate_spec(spec: IdentifySpec, cand: Candidate) -> LoadedSpec:
 
 @dataclass
 class RunFigures:
-    """What the loss reads from one stored run."""
+    """What the loss reads from one stored run. ``speed``/``gap`` are None where the scenario
+    has no such condition (benign, lateral incursion)."""
 
-    speed: float
-    gap: float
+    speed: float | None
+    gap: float | None
     repetition: int
     increments: dict[str, float | None] = field(default_factory=dict)  # phase -> median (lambda-scaled)
     replan_after_onset: float | None = None  # s
     outcome: str | None = None
     replan_times: list[float] = field(default_factory=list)  # every re-plan, s (diagnostic)
+    scenario: str = "front-to-rear"
+    variant: str = "full"  # the model variant (full, policies-x10)
+    scenario_variant: str | None = None  # steep / medium / shallow, rs / rns
+    brake_rt: float | None = None  # s
+    left_band: bool | None = None  # benign: speed off by > 1 m/s or centre out of the lane's normal band
+    row: dict[str, Any] = field(default_factory=dict, repr=False)  # the summary row (Fig. 6 statistics)
+
+
+def _num(x) -> float | None:
+    return None if x is None or (isinstance(x, float) and not math.isfinite(x)) else float(x)
 
 
 def run_figures(item: "V._Stored") -> RunFigures:
     row = item.row
-    fig = RunFigures(float(row["speed"]), float(row["gap"]), int(item.run.repetition),
-                     replan_after_onset=row.get("first_replan_after_onset"), outcome=row.get("outcome") or "none")
-    if (fig.speed, fig.gap) in V.EVIDENCE_CONDITIONS.values():
+    fig = RunFigures(_num(row.get("speed")), _num(row.get("gap")), int(item.run.repetition),
+                     replan_after_onset=row.get("first_replan_after_onset"), outcome=row.get("outcome") or "none",
+                     scenario=row["scenario"], variant=row.get("variant") or "full",
+                     scenario_variant=row.get("scenario_variant"), brake_rt=_num(row.get("brake_rt")), row=dict(row))
+    if fig.scenario == "benign":
+        from aidm.world.vehicle import VehicleParams
+
+        cols = item.columns()
+        band = (item.run.scenario.road.lane_width - VehicleParams().width) / 2
+        v = cols["ego_v"].astype(float)
+        dy = np.abs(cols["ego_y"].astype(float) - item.run.scenario.ego.y)
+        fig.left_band = bool(np.max(np.abs(v - v[0])) > V.BENIGN_SPEED_TOLERANCE or np.max(dy) > band)
+    if fig.scenario == "front-to-rear" and (fig.speed, fig.gap) in V.EVIDENCE_CONDITIONS.values():
         cols = item.columns()
         rate = 10.0 ** item.run.params.accumulator.log10_rate
         k_onset = int(np.argmax(cols["other_a"].astype(float) < f2r.ONSET_ACCEL))
@@ -217,10 +265,24 @@ def _median(values) -> float | None:
     return float(np.median(v)) if v else None
 
 
-def _by_condition(figs: Sequence[RunFigures]) -> dict[tuple[float, float], dict[int, RunFigures]]:
-    out: dict[tuple[float, float], dict[int, RunFigures]] = {}
+def _by_condition(figs: Sequence[RunFigures]) -> dict[tuple, dict[int, RunFigures]]:
+    """Runs by condition: front-to-rear (speed, gap); other scenarios (scenario, model variant,
+    scenario variant, speed); each {repetition: figures}."""
+    out: dict[tuple, dict[int, RunFigures]] = {}
     for f in figs:
-        out.setdefault((f.speed, f.gap), {})[f.repetition] = f
+        key = ((f.speed, f.gap) if f.scenario == "front-to-rear"
+               else (f.scenario, f.variant, f.scenario_variant, f.speed))
+        out.setdefault(key, {})[f.repetition] = f
+    return out
+
+
+def _runs_of(by_cond, scenario: str, variant: str, scenario_variant: str | None, idx: Sequence[int]) -> list[RunFigures]:
+    """The runs of one scenario / model variant / scenario variant (every speed pooled) at the
+    repetitions ``idx`` (a repetition drawn twice counts twice)."""
+    out: list[RunFigures] = []
+    for key, runs in sorted(by_cond.items(), key=lambda kv: str(kv[0])):
+        if len(key) == 4 and key[0] == scenario and key[1] == variant and (scenario_variant is None or key[2] == scenario_variant):
+            out += _pick(runs, idx)
     return out
 
 
@@ -263,8 +325,97 @@ def grid_terms(by_cond, idx: Sequence[int], speeds: Sequence[float]) -> dict[str
     return terms
 
 
-def losses(by_cond, idx: Sequence[int], stage: str, deposit) -> dict[str, float]:
-    """S1 and (stage ``train``) L_train on the repetitions ``idx``."""
+@dataclass(frozen=True)
+class ValidationIndex:
+    """The repetitions one bootstrap replicate (or the original runs) uses, per block size: ``n``
+    (front-to-rear, intersection), ``lateral`` (2 n) and ``benign`` (max(4, n // 4))."""
+
+    n: tuple[int, ...]
+    lateral: tuple[int, ...]
+    benign: tuple[int, ...]
+
+    @classmethod
+    def full(cls, seeds: int) -> "ValidationIndex":
+        return cls(tuple(range(seeds)), tuple(range(2 * seeds)), tuple(range(max(4, seeds // 4))))
+
+    @classmethod
+    def draw(cls, rng: np.random.Generator, seeds: int) -> "ValidationIndex":
+        nb = max(4, seeds // 4)
+        return cls(tuple(int(i) for i in rng.integers(0, seeds, seeds)),
+                   tuple(int(i) for i in rng.integers(0, 2 * seeds, 2 * seeds)),
+                   tuple(int(i) for i in rng.integers(0, nb, nb)))
+
+
+def validation_figures(by_cond, idx: ValidationIndex, *, metric_rng: int = 0,
+                       metric_samples: int | None = None) -> dict[str, Any]:
+    """The validation targets' figures on the repetitions ``idx``: lateral-incursion collision
+    shares, intersection collision shares and median brake RTs (speeds pooled, as ``aidm
+    validate``), the benign departure share, and the Fig. 6 statistics of the full model
+    (``scenario_kinds.all_metrics`` over its front-to-rear, lateral-incursion and intersection
+    rows, ``metric_samples`` posterior samples / resamples; None: the statistics' default)."""
+    from aidm import scenario_kinds
+    from aidm.analysis.statistics import N_SAMPLES
+
+    out: dict[str, Any] = {}
+    for variant, _policies in LATERAL_CASES:
+        for inc in INCURSIONS:
+            runs = _runs_of(by_cond, "lateral-incursion", variant, inc, idx.lateral)
+            out[f"lateral.{variant}.{inc}"] = (sum(r.outcome == "collision" for r in runs) / len(runs)) if runs else None
+    for v in INTERSECTION_VARIANTS:
+        runs = _runs_of(by_cond, "intersection", "full", v, idx.n)
+        out[f"intersection.{v}.collision"] = (sum(r.outcome == "collision" for r in runs) / len(runs)) if runs else None
+        out[f"intersection.{v}.brake_rt"] = _median(r.brake_rt for r in runs)
+    runs = _runs_of(by_cond, "benign", "full", None, idx.benign)
+    out["benign.left_band"] = (sum(bool(r.left_band) for r in runs) / len(runs)) if runs else None
+    rows = [r.row for key, reps in by_cond.items() if len(key) == 2 for r in _pick(reps, idx.n)]
+    rows += [r.row for r in _runs_of(by_cond, "lateral-incursion", "full", None, idx.lateral)]
+    rows += [r.row for r in _runs_of(by_cond, "intersection", "full", None, idx.n)]
+    metrics = scenario_kinds.all_metrics(rows, rng=metric_rng, n_samples=metric_samples or N_SAMPLES) if rows else {}
+    for key in V.FIG6_BOUNDS:
+        m = metrics.get(key)
+        out[f"fig6.{key}"] = None if m is None or m.mean is None else float(m.mean)
+    return out
+
+
+def validation_terms(by_cond, idx: ValidationIndex, **metric_kw) -> dict[str, float]:
+    """The 44 terms of L_val (docs/identification.md, Part 1) on the repetitions ``idx``: the
+    14 even-numbered front-to-rear conditions (``g_rp``, ``g_out``), the 6 lateral-incursion
+    collision shares against the deposit's (/ 0.10), RS and RNS collision shares against the
+    humans' (/ 0.10) and median brake RTs (/ 0.2 s), the benign departure share (/ 0.10), and the
+    5 Fig. 6 statistics against the paper's full-model values (/ ``validate.FIG6_BOUNDS``). A term
+    that cannot be computed costs ``MISSING_TERM``."""
+    from aidm.analysis import human
+
+    terms = grid_terms(by_cond, idx.n, VALIDATION_SPEEDS)
+    figs = validation_figures(by_cond, idx, **metric_kw)
+    lat = V._lateral_targets()
+    for variant, policies in LATERAL_CASES:
+        for inc in INCURSIONS:
+            ours = figs[f"lateral.{variant}.{inc}"]
+            ref = float(lat[(inc, policies)]["collision"])
+            terms[f"lateral.{variant}.{inc}"] = MISSING_TERM if ours is None else abs(ours - ref) / SHARE_SCALE
+    outcomes = human.intersection_outcomes()
+    pct = human.rt_percentiles("intersection")
+    for v in INTERSECTION_VARIANTS:
+        h = outcomes[v]
+        ref = int(h.counts["collision"]) / int(h.n)
+        ours = figs[f"intersection.{v}.collision"]
+        terms[f"intersection.{v}.collision"] = MISSING_TERM if ours is None else abs(ours - ref) / SHARE_SCALE
+        rt = figs[f"intersection.{v}.brake_rt"]
+        terms[f"intersection.{v}.brake_rt"] = MISSING_TERM if rt is None else abs(rt - pct[(v, "brake")].median) / RT_SCALE
+    b = figs["benign.left_band"]
+    terms["benign.left_band"] = MISSING_TERM if b is None else b / SHARE_SCALE
+    for key, bound in V.FIG6_BOUNDS.items():
+        ours = figs[f"fig6.{key}"]
+        terms[f"fig6.{key}"] = MISSING_TERM if ours is None else abs(ours - V.FIG6_PAPER[key]) / bound
+    return terms
+
+
+def losses(by_cond, idx, stage: str, deposit, **metric_kw) -> dict[str, float]:
+    """S1 and (stage ``train``) L_train on the repetitions ``idx`` (a sequence of indices), or
+    (stage ``validation``) L_val on ``idx`` (a ``ValidationIndex``)."""
+    if stage == "validation":
+        return {"L_val": float(np.mean(list(validation_terms(by_cond, idx, **metric_kw).values())))}
     s1 = s1_terms(by_cond, idx, deposit)
     out = {"S1": float(np.mean(list(s1.values())))}
     if stage == "train":
@@ -321,26 +472,41 @@ def identify(spec: IdentifySpec, results: str | Path, *, jobs: int | None = None
     store = Store(results)
     deposit = deposit_phases()
     figs = {c.name: _by_condition([run_figures(s) for s in V._stored(store, expand(loaded[c.name]))]) for c in chosen}
-    full = list(range(spec.seeds))
     rng = np.random.default_rng(spec.bootstrap_seed)
-    draws = [rng.integers(0, spec.seeds, spec.seeds) for _ in range(spec.bootstrap)]
-    boot = {c.name: [losses(figs[c.name], d, spec.stage, deposit) for d in draws] for c in chosen}
+    if spec.stage == "validation":
+        # the same index draws for every candidate (common random numbers), one per block size
+        full: Any = ValidationIndex.full(spec.seeds)
+        draws: list[Any] = [ValidationIndex.draw(rng, spec.seeds) for _ in range(spec.bootstrap)]
+        boot_kw = {"metric_samples": METRIC_SAMPLES_BOOTSTRAP}
+    else:
+        full = list(range(spec.seeds))
+        draws = [rng.integers(0, spec.seeds, spec.seeds) for _ in range(spec.bootstrap)]
+        boot_kw = {}
+    boot = {c.name: [losses(figs[c.name], d, spec.stage, deposit, **boot_kw) for d in draws] for c in chosen}
     out = []
     base = reference if reference in figs else None
+    base_loss = losses(figs[base], full, spec.stage, deposit) if base is not None else None
     for c in chosen:
         by = figs[c.name]
-        loss = losses(by, full, spec.stage, deposit)
-        terms = s1_terms(by, full, deposit)
+        loss = losses(by, full, spec.stage, deposit) if c.name != base else dict(base_loss)
+        if spec.stage == "validation":
+            terms = validation_terms(by, full)
+        else:
+            terms = s1_terms(by, full, deposit)
         if spec.stage == "train":
             terms.update(grid_terms(by, full, TRAIN_SPEEDS))
         sd = {k: (float(np.std([b[k] for b in boot[c.name]], ddof=1)) if len(draws) > 1 else float("nan")) for k in loss}
         diff, diff_sd = {}, {}
-        if base is not None:
-            base_loss = losses(figs[base], full, spec.stage, deposit)
+        if base_loss is not None:
             diff = {k: loss[k] - base_loss[k] for k in loss}
             diff_sd = {k: (float(np.std([b[k] - bb[k] for b, bb in zip(boot[c.name], boot[base])], ddof=1))
                            if len(draws) > 1 else float("nan")) for k in loss}
         figures: dict[str, Any] = {}
+        if spec.stage == "validation":
+            figures["validation"] = validation_figures(by, full)
+            figures["counts"] = _grid_counts(terms)
+        elif spec.stage == "train":
+            figures["counts"] = _grid_counts(terms)
         for exp, cond in sorted(V.EVIDENCE_CONDITIONS.items()):
             runs = list(by.get(cond, {}).values())
             figures[f"e{exp}"] = {
@@ -350,9 +516,24 @@ def identify(spec: IdentifySpec, results: str | Path, *, jobs: int | None = None
                 "replan_times_rep0": by.get(cond, {}).get(0).replan_times if 0 in by.get(cond, {}) else None,
                 "outcomes": V.outcome_shares([r.outcome or "none" for r in runs]) if runs else {},
             }
-        n = {f"{s:g}/{g:g}": len(r) for (s, g), r in sorted(by.items())}
+        n = {_label(k): len(r) for k, r in sorted(by.items(), key=lambda kv: str(kv[0]))}
         out.append(CandidateResult(c.name, c.reading, dict(c.overrides), n, loss, sd, diff_sd, diff, terms, figures))
     return out
+
+
+def _label(key: tuple) -> str:
+    if len(key) == 2:
+        return f"{key[0]:g}/{key[1]:g}"
+    return "/".join(str(x) if not isinstance(x, float) else f"{x:g}" for x in key if x is not None)
+
+
+def _grid_counts(terms: dict[str, float]) -> dict[str, int]:
+    """Among the front-to-rear terms present: conditions whose median first re-plan is inside the
+    deposit's value or range (term 0) and whose outcome TVD is <= 0.25 (term <= 1)."""
+    rp = [v for k, v in terms.items() if k.startswith("exp") and k.endswith(".replan")]
+    out = [v for k, v in terms.items() if k.startswith("exp") and k.endswith(".outcome")]
+    return {"conditions": len(rp), "replan_equal": sum(v == 0 for v in rp),
+            "tvd_within": sum(v <= 1.0 + 1e-12 for v in out)}
 
 
 def deposit_figures() -> dict[str, Any]:
@@ -376,7 +557,15 @@ def table_rows(spec: IdentifySpec, res: Sequence[CandidateResult]) -> list[dict[
             row[f"{k}_sd"] = r.sd[k]
             row[f"{k}_minus_base"] = r.diff.get(k)
             row[f"{k}_paired_sd"] = r.diff_sd.get(k)
+        for k, v in r.figures.get("counts", {}).items():
+            row[f"grid.{k}"] = v
+        for k, v in r.figures.get("validation", {}).items():
+            row[k] = v
+        for k in sorted(r.terms):
+            row[f"term.{k}"] = r.terms[k]
         for e, f in r.figures.items():
+            if not e.startswith("e") or e == "counts":
+                continue
             for q in (*PHASES, "replan_after_onset", "replans_median_count"):
                 row[f"{e}.{q}"] = f[q]
             row[f"{e}.replans_rep0"] = " ".join(f"{t:g}" for t in (f["replan_times_rep0"] or []))

@@ -157,6 +157,18 @@ def validation_spec(seeds: int = DEFAULT_SEEDS, sections: Sequence[str] | None =
     repetitions per condition (module doc). Block names, grids and variants are those of the
     shipped ``paper`` spec, so the runs (seeds and run keys) are the paper's."""
     chosen = check_arguments(seeds, sections)
+    data: dict[str, Any] = {"name": "validate", "preset": "published",
+                            "description": f"aidm validate: {', '.join(chosen)} at {seeds} seeds",
+                            "blocks": validation_blocks(seeds, chosen)}
+    if overrides:
+        data["overrides"] = dict(overrides)
+    return parse_spec(data, source="aidm validate", default_name="validate")
+
+
+def validation_blocks(seeds: int, sections: Sequence[str] | None = None) -> list[dict[str, Any]]:
+    """The sweep blocks of ``validation_spec`` (the ``paper`` spec's block names, grids and
+    variants, so its run keys); ``aidm identify``'s validation stage runs the same blocks."""
+    chosen = check_arguments(seeds, sections)
     need = set(chosen)
     if "statistics" in need:
         need |= {"front-to-rear", "lateral-incursion", "intersection"}
@@ -178,11 +190,7 @@ def validation_spec(seeds: int = DEFAULT_SEEDS, sections: Sequence[str] | None =
         blocks.append({"name": "benign", "scenario": "benign", "repetitions": max(4, seeds // 4), "variants": ["full"]})
     for b in blocks:
         b.pop("label", None)
-    data: dict[str, Any] = {"name": "validate", "preset": "published",
-                            "description": f"aidm validate: {', '.join(chosen)} at {seeds} seeds", "blocks": blocks}
-    if overrides:
-        data["overrides"] = dict(overrides)
-    return parse_spec(data, source="aidm validate", default_name="validate")
+    return blocks
 
 
 # ----------------------------------------------------------------------------- reading runs
