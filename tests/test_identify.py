@@ -14,7 +14,7 @@ from aidm.experiments import validate as V
 
 
 def test_shipped_specs_parse():
-    for name in ("stage1", "train"):
+    for name in ("stage1", "train", "validation"):
         spec = I.load_identify(name)
         assert spec.candidates[0].name == "base"
         assert len({c.name for c in spec.candidates}) == len(spec.candidates)
