@@ -875,7 +875,10 @@ def test_driver_sees_only_observations(tiny_driver, tools, f2r):
     from aidm.agent.driver import Driver
     from aidm.world.world import WorldState
 
-    assert list(inspect.signature(Driver.step).parameters) == ["self", "state", "observation", "key"]
+    # the step takes observations only: the other vehicles' and, with an occluder (issue 25), the
+    # hidden road user's observed state (None / NaN while it is not in sight)
+    assert list(inspect.signature(Driver.step).parameters) == ["self", "state", "observation", "key", "hidden_observation"]
+    assert inspect.signature(Driver.step).parameters["hidden_observation"].default is None
     assert list(inspect.signature(Driver.init).parameters) == ["self", "observation", "key"]
 
     # the driver holds no reference to the world, its states or the OV script
