@@ -944,7 +944,9 @@ def test_driver_state_types_stable_across_steps(tiny_driver, tools, f2r):
     _, stepped, _ = tiny_driver.step(tools.strong_state(raw), obs, jax.random.key(1))
 
     def avals(state):
-        return [(n, jnp.shape(x), jnp.result_type(x), jax.typeof(x).weak_type) for n, x in zip(state._fields, state)]
+        # fields that only a driver with a hidden road user fills (issue 25) stay None here
+        return [(n, None) if x is None else (n, jnp.shape(x), jnp.result_type(x), jax.typeof(x).weak_type)
+                for n, x in zip(state._fields, state)]
 
     assert avals(raw) == avals(stepped)
 
