@@ -89,7 +89,7 @@ def epistemic_gains(trace: Any) -> tuple[float | None, float | None, float | Non
 
 def details(trace: Any, scenario: Any) -> dict[str, Any]:
     """Every occluded-crossing measurement (module doc), for the run record."""
-    from aidm.world.collision import bodies_overlap, box_corners
+    from aidm.world.collision import bodies_distance, bodies_overlap
 
     occ = scenario.occluders[0]
     x, y, v = trace.ego[:, 0], trace.ego[:, 1], trace.ego[:, 4]
@@ -110,14 +110,7 @@ def details(trace: Any, scenario: Any) -> dict[str, Any]:
         stopped = bool(np.any(short & (v < STOPPED_SPEED)))
         ped_outcome = "collision" if hit else ("stopped" if stopped else "passed")
 
-        def dist(e, p):
-            a = box_corners(e[0], e[1], e[2], VEHICLE_LENGTH, VEHICLE_WIDTH)
-            b = box_corners(p[0], p[1], p[2], *body)
-            if bodies_overlap(e, (VEHICLE_LENGTH, VEHICLE_WIDTH), p, body):
-                return 0.0
-            return float(min(np.min(np.linalg.norm(a[:, None] - b[None], axis=-1)), _edge_gap(a, b), _edge_gap(b, a)))
-
-        ped_dist = min(dist(e, p) for e, p in zip(trace.ego, ped))
+        ped_dist = min(bodies_distance(e, (VEHICLE_LENGTH, VEHICLE_WIDTH), p, body) for e, p in zip(trace.ego, ped))
     share, d_ep, d_prag, n_rep = epistemic_gains(trace)
     collided, departed = bool(np.any(trace.collided)), bool(np.any(trace.departed))
     t0 = onset(trace, scenario)
@@ -140,13 +133,6 @@ def details(trace: Any, scenario: Any) -> dict[str, Any]:
         "pragmatic_gain": d_prag,
         "n_replans": n_rep,
     }
-
-
-def _edge_gap(a: np.ndarray, b: np.ndarray) -> float:
-    """Smallest distance from the corners of box ``b`` to the edges of box ``a`` (corners (4, 2))."""
-    from aidm.world.collision import _point_segment_distance
-
-    return float(min(np.min(_point_segment_distance(b, a[i], a[(i + 1) % 4])) for i in range(4)))
 
 
 def measure(trace: Any, scenario: Any) -> dict[str, Any]:

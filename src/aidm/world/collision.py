@@ -21,21 +21,12 @@ def box_corners(x: float, y: float, theta: float, length: float, width: float) -
 
 def boxes_overlap(a: np.ndarray, b: np.ndarray, length: float, width: float) -> bool:
     """True if boxes of states ``a`` and ``b`` (each ``x, y, theta, ...``) overlap."""
-    ca = box_corners(a[0], a[1], a[2], length, width)
-    cb = box_corners(b[0], b[1], b[2], length, width)
-    for corners in (ca, cb):
-        for i in range(2):
-            edge = corners[i + 1] - corners[i]
-            axis = np.array([-edge[1], edge[0]])
-            pa, pb = ca @ axis, cb @ axis
-            if pa.max() < pb.min() or pb.max() < pa.min():
-                return False
-    return True
+    return bodies_overlap(a, (length, width), b, (length, width))
 
 
 def bodies_overlap(a: np.ndarray, a_size: tuple[float, float], b: np.ndarray, b_size: tuple[float, float]) -> bool:
-    """``boxes_overlap`` for two bodies of different sizes (length, width) [m] each (a
-    pedestrian against a car, issue 25)."""
+    """True if the bodies of states ``a`` and ``b`` (each ``x, y, theta, ...``), of sizes
+    (length, width) [m] each, overlap (separating axes; e.g. a pedestrian against a car)."""
     ca = box_corners(a[0], a[1], a[2], *a_size)
     cb = box_corners(b[0], b[1], b[2], *b_size)
     for corners in (ca, cb):
@@ -58,10 +49,15 @@ def _point_segment_distance(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.n
 def box_distance(a: np.ndarray, b: np.ndarray, length: float, width: float) -> float:
     """Shortest distance [m] between the bodies of states ``a`` and ``b`` (each ``x, y,
     theta, ...``), 0 when the boxes overlap."""
-    if boxes_overlap(a, b, length, width):
+    return bodies_distance(a, (length, width), b, (length, width))
+
+
+def bodies_distance(a: np.ndarray, a_size: tuple[float, float], b: np.ndarray, b_size: tuple[float, float]) -> float:
+    """``box_distance`` for two bodies of sizes (length, width) [m] each."""
+    if bodies_overlap(a, a_size, b, b_size):
         return 0.0
-    ca = box_corners(a[0], a[1], a[2], length, width)
-    cb = box_corners(b[0], b[1], b[2], length, width)
+    ca = box_corners(a[0], a[1], a[2], *a_size)
+    cb = box_corners(b[0], b[1], b[2], *b_size)
     best = np.inf
     for p, q in ((ca, cb), (cb, ca)):
         for i in range(4):
